@@ -1,0 +1,98 @@
+/* sslrl/mlp.h - the multi-layer perceptron value function.
+ *
+ * A fully connected net: sizes[0] inputs, tanh hidden layers, one sigmoid
+ * output in (0, 1) read as the expected cost-to-go. Inputs are normalised
+ * inside the net: x_n = (x - offset) * scale, per input.
+ *
+ * Parameter layout (sslrl_mlp_params): for each layer l = 1..L-1 in turn,
+ * the weight matrix W_l (sizes[l] rows x sizes[l-1] columns, row-major),
+ * then the bias b_l (sizes[l]).
+ *
+ * A handle holds scratch memory for up to max_batch samples, so a forward
+ * pass never allocates; the same handle must not be used from two threads
+ * at once (give each thread its own, see sslrl_mlp_clone()).
+ */
+#ifndef SSLRL_MLP_H
+#define SSLRL_MLP_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define SSLRL_MLP_MAX_LAYERS 8   /* counting the input layer */
+#define SSLRL_MLP_MAX_WIDTH 1024
+
+typedef struct sslrl_mlp sslrl_mlp;
+
+/* Options of sslrl_mlp_train(): full-batch Adam. */
+typedef struct sslrl_mlp_train_opts {
+    int epochs;         /* full-batch updates per call */
+    double lr;          /* Adam step size */
+    double beta1;       /* 0.9 */
+    double beta2;       /* 0.999 */
+    double l2;          /* weight decay on W (not b), 0 for none */
+} sslrl_mlp_train_opts;
+
+/* Default options: 200 epochs, lr 1e-3, Adam betas 0.9 / 0.999, no decay. */
+void sslrl_mlp_train_opts_default(sslrl_mlp_train_opts *o);
+
+/* Creates a net. n_sizes in [2, SSLRL_MLP_MAX_LAYERS], each size in
+ * [1, SSLRL_MLP_MAX_WIDTH], sizes[n_sizes-1] == 1, max_batch >= 1. Weights
+ * are drawn uniform in +-1/sqrt(fan_in) from seed, biases 0, normalisation
+ * offset 0 and scale 1. Returns SSLRL_OK and *out, SSLRL_EINVAL or
+ * SSLRL_ENOMEM. */
+int sslrl_mlp_create(int n_sizes, const int *sizes, int max_batch, uint64_t seed,
+                     sslrl_mlp **out);
+/* Frees a net; NULL is ignored. */
+void sslrl_mlp_destroy(sslrl_mlp *m);
+/* A deep copy (parameters, normalisation, optimiser state) with its own
+ * scratch memory. Returns SSLRL_OK, SSLRL_EINVAL or SSLRL_ENOMEM. */
+int sslrl_mlp_clone(const sslrl_mlp *m, sslrl_mlp **out);
+/* Copies parameters and normalisation of src into dst of the same shape.
+ * Returns SSLRL_OK or SSLRL_EMISMATCH. */
+int sslrl_mlp_copy_params(sslrl_mlp *dst, const sslrl_mlp *src);
+
+/* Number of layers counting the input (n_sizes), and the sizes. */
+int sslrl_mlp_n_layers(const sslrl_mlp *m);
+int sslrl_mlp_size(const sslrl_mlp *m, int layer);
+int sslrl_mlp_max_batch(const sslrl_mlp *m);
+
+/* Sets / reads the input normalisation (sizes[0] values each); scale must be
+ * finite and non-zero. Returns SSLRL_OK or SSLRL_EINVAL. */
+int sslrl_mlp_set_normalisation(sslrl_mlp *m, const double *offset, const double *scale);
+void sslrl_mlp_get_normalisation(const sslrl_mlp *m, double *offset, double *scale);
+
+/* The flat parameter vector (layout above), owned by the net. */
+size_t sslrl_mlp_n_params(const sslrl_mlp *m);
+double *sslrl_mlp_params(sslrl_mlp *m);
+const double *sslrl_mlp_params_const(const sslrl_mlp *m);
+
+/* One sample: x has sizes[0] values; writes the output to *y. Plain C,
+ * no allocation. Returns SSLRL_OK or SSLRL_EINVAL. */
+int sslrl_mlp_forward(sslrl_mlp *m, const double *x, double *y);
+/* n samples, X row-major n x sizes[0]; writes n outputs to y. Runs through
+ * the Eigen shim; 1 <= n <= max_batch; no allocation. Returns SSLRL_OK or
+ * SSLRL_EINVAL. */
+int sslrl_mlp_forward_batch(sslrl_mlp *m, const double *X, int n, double *y);
+
+/* Batch backpropagation: the gradient of loss = 0.5/n * sum_i (y_i - t_i)^2
+ * with respect to every parameter (layout above) into grad, and the loss
+ * into *loss (may be NULL). Any n >= 1 (allocates when n > max_batch).
+ * Returns SSLRL_OK, SSLRL_EINVAL or SSLRL_ENOMEM. */
+int sslrl_mlp_gradient(sslrl_mlp *m, const double *X, const double *t, int n,
+                       double *grad, double *loss);
+
+/* Full-batch training on (X, t): opts->epochs Adam steps on the loss above.
+ * The Adam moments persist in the handle across calls. Writes the loss
+ * after the last step to *loss (may be NULL). Returns SSLRL_OK,
+ * SSLRL_EINVAL or SSLRL_ENOMEM. */
+int sslrl_mlp_train(sslrl_mlp *m, const double *X, const double *t, int n,
+                    const sslrl_mlp_train_opts *opts, double *loss);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

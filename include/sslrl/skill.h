@@ -1,0 +1,74 @@
+/* sslrl/skill.h - the one-step lookahead: from a state to the best action.
+ *
+ * For a state s, the lookahead computes the next state s'_a of every action
+ * a of the experiment with ODE, the cost c(s, a, s'_a) of eq. (3), one
+ * batched MLP forward over all non-terminal next states, and
+ *     q_a = c(s, a, s'_a) + gamma * V(s'_a)     (V = 0 at terminal s'_a)
+ *     v   = min_a q_a,   best = argmin_a q_a    (lowest index on ties)
+ * It is the code both sslrl-train and sslrl-server run.
+ *
+ * Fast path: the ball's rollout without the agent is computed once; an
+ * action whose swept robot never comes near that ball path shares it and
+ * its robot pose comes from the closed form. Actions that may touch the
+ * ball are rolled out in ODE, once per distinct translation (theta, v):
+ * the robot is round, so its turning rate changes nothing physical. A kick
+ * whose ball is at the kicker is followed to its outcome once for all nine
+ * kick actions. The result equals a full per-action rollout
+ * (sslrl_skill_rollout) bit for bit.
+ *
+ * A handle owns its world, a copy of the net and every buffer a decision
+ * needs: sslrl_skill_decide() never allocates. One handle per thread.
+ */
+#ifndef SSLRL_SKILL_H
+#define SSLRL_SKILL_H
+
+#include "sslrl/experiment.h"
+#include "sslrl/mlp.h"
+#include "sslrl/world.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef struct sslrl_skill sslrl_skill;
+
+typedef struct sslrl_decision {
+    int action;            /* argmin_a q_a */
+    double value;          /* min_a q_a: the predicted cost-to-go */
+    sslrl_command command; /* the command of that action */
+    int n_rollouts;        /* ODE rollouts this decision ran (ghost included) */
+} sslrl_decision;
+
+/* Creates a skill for experiment e (copied) on world parameters p with a
+ * copy of net m (whose input count must be e->n_features; SSLRL_EMISMATCH
+ * otherwise). gamma in (0, 1]. Returns SSLRL_OK and *out, SSLRL_EINVAL,
+ * SSLRL_EMISMATCH or SSLRL_ENOMEM. */
+int sslrl_skill_create(const sslrl_experiment *e, const sslrl_world_params *p,
+                       const sslrl_mlp *m, double gamma, sslrl_skill **out);
+/* Frees a skill; NULL is ignored. */
+void sslrl_skill_destroy(sslrl_skill *k);
+
+/* The skill's own net (train it in place, or copy weights into it). */
+sslrl_mlp *sslrl_skill_mlp(sslrl_skill *k);
+/* The skill's world (for rollouts of the chosen action). */
+sslrl_world *sslrl_skill_world(sslrl_skill *k);
+const sslrl_experiment *sslrl_skill_experiment(const sslrl_skill *k);
+
+/* The lookahead from s (which must not be terminal). Fills *out and the
+ * per-action arrays below. Returns SSLRL_OK or SSLRL_EINVAL (NULL, a
+ * terminal or non-finite state). Never allocates. */
+int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out);
+
+/* Per-action results of the last decision (n_actions entries each), owned
+ * by the handle and valid until the next call. */
+const sslrl_state *sslrl_skill_next_states(const sslrl_skill *k);
+const double *sslrl_skill_q(const sslrl_skill *k);
+
+/* The reference path: the next state of action a from s by a plain
+ * per-action experiment step. Returns SSLRL_OK or SSLRL_EINVAL. */
+int sslrl_skill_rollout(sslrl_skill *k, const sslrl_state *s, int a, sslrl_state *next);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

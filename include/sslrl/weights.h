@@ -1,0 +1,61 @@
+/* sslrl/weights.h - trained value functions on disk.
+ *
+ * A weights file holds one MLP and everything needed to know what it is:
+ * magic, format version, experiment, the world parameters it was trained
+ * with (field geometry included), the input normalisation, the layer
+ * sizes, the parameters, the training hyperparameters and a CRC-32 of
+ * everything before it. All numbers are little-endian; doubles are IEEE
+ * 754 binary64. See docs/WEIGHTS.md for the byte layout.
+ */
+#ifndef SSLRL_WEIGHTS_H
+#define SSLRL_WEIGHTS_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "sslrl/mlp.h"
+#include "sslrl/world.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define SSLRL_WEIGHTS_VERSION 1
+
+/* How a net was trained (recorded, not used at run time). */
+typedef struct sslrl_train_meta {
+    uint64_t seed;
+    int episodes;
+    int epochs;            /* Adam steps per episode */
+    double gamma;
+    double epsilon;        /* initial exploration rate */
+    double epsilon_min;    /* final exploration rate */
+    double lr;
+    int replay;            /* training examples kept from past episodes, 0 = paper */
+} sslrl_train_meta;
+
+typedef struct sslrl_weights_meta {
+    int experiment;               /* 1..6 */
+    sslrl_world_params world;     /* physics and field it was trained on */
+    sslrl_train_meta train;
+} sslrl_weights_meta;
+
+/* Writes m and meta to path (atomically: a temporary file renamed into
+ * place). Returns SSLRL_OK, SSLRL_EINVAL or SSLRL_EIO. */
+int sslrl_weights_save(const char *path, const sslrl_mlp *m, const sslrl_weights_meta *meta);
+
+/* Reads a weights file. expect_experiment 1..6 refuses a file of another
+ * experiment (SSLRL_EMISMATCH); 0 accepts any. The net is created with
+ * room for max_batch samples. On failure, returns SSLRL_EIO (cannot open
+ * or read), SSLRL_EFORMAT (bad magic or impossible contents),
+ * SSLRL_EVERSION, SSLRL_ETRUNCATED, SSLRL_ECHECKSUM, SSLRL_EMISMATCH or
+ * SSLRL_ENOMEM, and writes a one-line explanation naming the file into
+ * err (errlen bytes, may be NULL / 0). */
+int sslrl_weights_load(const char *path, int expect_experiment, int max_batch,
+                       sslrl_mlp **out, sslrl_weights_meta *meta,
+                       char *err, size_t errlen);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

@@ -1,0 +1,214 @@
+/* sslrl/world.h - the ODE model of an SSL field, its ball and its robots.
+ *
+ * Frame: metres, seconds, radians; the origin is the centre of the field,
+ * +x points at the goal the agent attacks, +y to its left. Headings are
+ * measured from +x, counter-clockwise.
+ *
+ * What is simulated (DESIGN.md section 2):
+ *  - the ball: an ODE sphere moving in the ground plane, slowed by a
+ *    constant rolling deceleration, bouncing off goal walls, goal posts,
+ *    boundary walls and robots (ODE contacts, restitution, no friction);
+ *  - the agent: an omnidirectional robot, an ODE cylinder driven
+ *    kinematically. A command (theta, v, omega) is reached at once and held
+ *    for the whole decision step: the robot translates at speed v along
+ *    the direction heading0 + theta (heading0 = heading when the step
+ *    starts) and turns at omega. The cylinder is round, so contacts depend
+ *    only on where it is, never on its heading;
+ *  - the kicker: the flat front of the robot. A kick pushes the ball with
+ *    the constant kick force along the heading for kick_duration, and only
+ *    when the ball touches the kicker at the start of the step;
+ *  - an optional keeper: the same robot body, driven kinematically by the
+ *    confined or the smarter policy with speed, acceleration and reaction
+ *    limits.
+ *
+ * One call to sslrl_world_step() advances one decision step (50 ms by
+ * default) in substeps of dWorldStep. The whole state of a world is an
+ * sslrl_state value: sslrl_world_set_state() followed by a step gives
+ * bit-identical results every time. Worlds share nothing: several can be
+ * used side by side and from several threads (one thread per world).
+ */
+#ifndef SSLRL_WORLD_H
+#define SSLRL_WORLD_H
+
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* ---- field geometry ---------------------------------------------------- */
+
+typedef enum {
+    SSLRL_DEFENSE_ROUNDED = 0, /* points within defense_radius of a segment of
+                                  defense_stretch on the goal line (2012 rules) */
+    SSLRL_DEFENSE_RECT = 1     /* a defense_width x defense_depth rectangle */
+} sslrl_defense_shape;
+
+typedef enum {
+    SSLRL_FIELD_PAPER = 0, /* 6.05 x 4.05 m, goal 0.70 m, 2012 defense area */
+    SSLRL_FIELD_DIV_B = 1, /* 9 x 6 m, goal 1.0 m, defense 2 x 1 m */
+    SSLRL_FIELD_DIV_A = 2  /* 12 x 9 m, goal 1.8 m, defense 3.6 x 1.8 m */
+} sslrl_field_preset;
+
+typedef struct sslrl_field {
+    double length;          /* field of play along x (between goal lines) */
+    double width;           /* field of play along y (between touch lines) */
+    double goal_width;      /* inner distance between the goal posts */
+    double goal_depth;      /* inner depth of the goal behind the goal line */
+    double goal_wall;       /* thickness of the goal walls (posts) */
+    double boundary;        /* distance from the field lines to the walls */
+    sslrl_defense_shape defense_shape;
+    double defense_radius;  /* ROUNDED: quarter-circle radius */
+    double defense_stretch; /* ROUNDED: straight part on the goal line */
+    double defense_width;   /* RECT: extent along y */
+    double defense_depth;   /* RECT: extent along x from the goal line */
+} sslrl_field;
+
+/* Fills *out with a preset. Returns SSLRL_OK or SSLRL_EINVAL. */
+int sslrl_field_preset_get(sslrl_field_preset preset, sslrl_field *out);
+/* Parses "paper", "divb" or "diva" (case-insensitive) into a preset.
+ * Returns SSLRL_OK or SSLRL_EINVAL. */
+int sslrl_field_preset_parse(const char *name, sslrl_field_preset *out);
+/* 1 if (x, y) lies inside (or on the border of) the defense area of the
+ * attacked goal (the one at +x), else 0. */
+int sslrl_field_in_defense(const sslrl_field *f, double x, double y);
+/* The point where the segment from the goal centre (length/2, 0) towards
+ * (x, y) leaves the attacked defense area; (x, y) must be outside it.
+ * Returns SSLRL_OK, or SSLRL_EINVAL when (x, y) is inside the area. */
+int sslrl_field_defense_border(const sslrl_field *f, double x, double y,
+                               double *bx, double *by);
+
+/* ---- physical parameters ----------------------------------------------- */
+
+typedef struct sslrl_world_params {
+    sslrl_field field;
+    double ball_radius;       /* 0.0215 m */
+    double ball_mass;         /* 0.046 kg */
+    double ball_decel;        /* rolling deceleration, 0.5 m/s^2 */
+    double ball_max_speed;    /* rules' kick speed limit, 6.5 m/s */
+    double robot_radius;      /* 0.09 m */
+    double robot_height;      /* 0.15 m */
+    double kicker_half_width; /* half the width of the flat kicker, 0.04 m */
+    double kick_reach;        /* gap ball-kicker still counted as touching, 0.01 m */
+    double kick_force;        /* 50 N (paper) */
+    double kick_duration;     /* 0.005 s: 50 N x 5 ms on 46 g = 5.43 m/s */
+    double substep;           /* ODE substep, 0.005 s */
+    double decision_step;     /* 0.05 s (paper); a multiple of substep */
+    double wall_restitution;  /* ball on walls and posts, 0.5 */
+    double robot_restitution; /* ball on robots, 0.3 */
+    double keeper_max_speed;  /* 2.0 m/s */
+    double keeper_max_accel;  /* 4.0 m/s^2 */
+    double keeper_reaction;   /* delay from the agent's touch to the keeper's
+                                 post-kick move, 0.05 s */
+    double episode_limit;     /* simulated time before TIMEOUT, 10 s */
+} sslrl_world_params;
+
+/* Fills *p with the defaults above on the given field preset. */
+void sslrl_world_params_default(sslrl_world_params *p, sslrl_field_preset preset);
+/* Checks that every parameter is finite, positive where it must be and that
+ * decision_step is a whole number of substeps. Returns SSLRL_OK or
+ * SSLRL_EINVAL. */
+int sslrl_world_params_check(const sslrl_world_params *p);
+
+/* ---- state --------------------------------------------------------------- */
+
+typedef enum {
+    SSLRL_KEEPER_NONE = 0,
+    SSLRL_KEEPER_CONFINED = 1, /* stays on the goal line; moves once the ball
+                                  has been touched by the agent */
+    SSLRL_KEEPER_SMARTER = 2   /* comes out to the defense-area border on the
+                                  ball-goal line; intercepts once touched */
+} sslrl_keeper_mode;
+
+/* Why a state is terminal. SSLRL_OUTCOME_NONE: not terminal. */
+typedef enum {
+    SSLRL_OUTCOME_NONE = 0,
+    SSLRL_OUTCOME_GOAL = 1,        /* ball crossed the goal line between posts */
+    SSLRL_OUTCOME_WIDE = 2,        /* ball crossed the goal line outside the posts */
+    SSLRL_OUTCOME_OUT = 3,         /* ball left the field over another line */
+    SSLRL_OUTCOME_KEEPER = 4,      /* ball touched the keeper */
+    SSLRL_OUTCOME_SHORT = 5,       /* kicked ball stopped inside the field */
+    SSLRL_OUTCOME_ROBOT_OUT = 6,   /* agent's centre left the field of play */
+    SSLRL_OUTCOME_DEFENSE = 7,     /* agent's centre entered the defense area */
+    SSLRL_OUTCOME_TIMEOUT = 8      /* episode time limit reached */
+} sslrl_outcome;
+#define SSLRL_OUTCOME_COUNT 9
+
+/* A short lower-case name ("goal", "wide", ...); never NULL. */
+const char *sslrl_outcome_name(sslrl_outcome o);
+
+/* Everything that evolves. A plain value: copy it to save, pass it to
+ * sslrl_world_set_state() to restore. */
+typedef struct sslrl_state {
+    double ball[4];       /* x, y, vx, vy */
+    double robot[3];      /* x, y, heading */
+    double robot_vel[3];  /* vx, vy (field frame), omega of the last command */
+    double keeper[4];     /* x, y, vx, vy (ignored without a keeper) */
+    double keeper_home[2];/* the confined keeper's start point */
+    double time;          /* simulated seconds since the episode started */
+    double touch_time;    /* when the agent first touched the ball, or -1 */
+    int keeper_mode;      /* sslrl_keeper_mode */
+    int kicked;           /* 1 once a kick has hit the ball */
+    int outcome;          /* sslrl_outcome; NONE while the episode goes on */
+} sslrl_state;
+
+/* A velocity command in the robot's frame, held for one decision step. */
+typedef struct sslrl_command {
+    double theta; /* moving direction relative to the heading (rad) */
+    double v;     /* moving speed (m/s) */
+    double omega; /* turning rate (rad/s, counter-clockwise) */
+    int kick;     /* 1: kick at the start of the step if the ball touches the kicker */
+} sslrl_command;
+
+/* ---- the world ----------------------------------------------------------- */
+
+typedef struct sslrl_world sslrl_world;
+
+/* Creates a world with its own ODE world, geoms and threading object.
+ * Calls dInitODE2 / dAllocateODEDataForThread for the calling thread as
+ * needed (safe to call from any thread). Returns SSLRL_OK and *out, or
+ * SSLRL_EINVAL (bad params) / SSLRL_ENOMEM. */
+int sslrl_world_create(const sslrl_world_params *p, sslrl_world **out);
+/* Frees the world; NULL is ignored. */
+void sslrl_world_destroy(sslrl_world *w);
+/* The parameters the world was made with (owned by the world). */
+const sslrl_world_params *sslrl_world_params_of(const sslrl_world *w);
+
+/* Sets the whole state. Returns SSLRL_EINVAL on a NULL or non-finite state. */
+int sslrl_world_set_state(sslrl_world *w, const sslrl_state *s);
+/* Copies the whole state out. */
+void sslrl_world_get_state(const sslrl_world *w, sslrl_state *s);
+
+/* 1 when the ball touches the kicker of a robot at (x, y, heading). */
+int sslrl_world_ball_at_kicker(const sslrl_world_params *p, const double robot[3],
+                               const double ball[2]);
+
+/* Advances one decision step under the command (or fewer substeps if the
+ * state becomes terminal inside the step). A state that is already terminal
+ * is left as it is. Never allocates. Returns SSLRL_OK or SSLRL_EINVAL. */
+int sslrl_world_step(sslrl_world *w, const sslrl_command *c);
+
+/* Like sslrl_world_step(), but the agent robot is left out of the ball's
+ * collisions: the rollout the ball would follow if the agent never touched
+ * it. Writes the ball position before each substep into ball_xy
+ * (2 * n doubles, n = decision_step / substep, zero-padded after an early
+ * end) and returns the number of substeps run in *n_run. Used by the
+ * lookahead. */
+int sslrl_world_step_ghost(sslrl_world *w, const sslrl_command *c,
+                           double *ball_xy, int *n_run);
+
+/* Number of substeps in one decision step. */
+int sslrl_world_substeps(const sslrl_world *w);
+
+/* The agent's pose after t seconds of a command begun at robot[3]: the one
+ * closed form both the ODE rollout and the lookahead use. */
+void sslrl_world_robot_pose(const double robot[3], const sslrl_command *c,
+                            double t, double out[3]);
+
+/* Ends the use of ODE by the calling thread (optional, at thread exit). */
+void sslrl_world_thread_cleanup(void);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

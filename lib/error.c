@@ -1,0 +1,18 @@
+#include "sslrl/error.h"
+
+const char *sslrl_strerror(int code)
+{
+    switch (code) {
+    case SSLRL_OK: return "success";
+    case SSLRL_EINVAL: return "invalid argument";
+    case SSLRL_ENOMEM: return "out of memory";
+    case SSLRL_EIO: return "input/output error";
+    case SSLRL_EFORMAT: return "not an sslrl weights file";
+    case SSLRL_EVERSION: return "unsupported weights format version";
+    case SSLRL_ECHECKSUM: return "checksum mismatch";
+    case SSLRL_ETRUNCATED: return "file truncated";
+    case SSLRL_EMISMATCH: return "mismatched experiment or shape";
+    case SSLRL_ETHREAD: return "thread creation failed";
+    default: return "unknown error";
+    }
+}

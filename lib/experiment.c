@@ -1,0 +1,199 @@
+/* The paper's six shooting experiments: actions, starts, targets, features. */
+#include "sslrl/experiment.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "sslrl/error.h"
+#include "sslrl/rng.h"
+#include "world_internal.h"
+
+int sslrl_experiment_get(int id, sslrl_experiment *e)
+{
+    if (!e || id < SSLRL_EXPERIMENT_MIN || id > SSLRL_EXPERIMENT_MAX)
+        return SSLRL_EINVAL;
+    static const int keeper[7] = {0, SSLRL_KEEPER_NONE, SSLRL_KEEPER_NONE, SSLRL_KEEPER_CONFINED,
+                                  SSLRL_KEEPER_SMARTER, SSLRL_KEEPER_CONFINED, SSLRL_KEEPER_SMARTER};
+    memset(e, 0, sizeof *e);
+    e->id = id;
+    e->moving_ball = id == 2 || id == 5 || id == 6;
+    e->keeper_mode = keeper[id];
+    e->n_dirs = id <= 2 ? 36 : 72;
+    e->n_speeds = id == 1 ? 2 : 3;
+    e->speeds[0] = 0.5;
+    e->speeds[1] = 1.0;
+    e->speeds[2] = 2.0;
+    /* {0, +-2pi, +-pi, +-pi/2, +-pi/4} for 1-2, {0, +-pi, ..., +-pi/8} for 3-6 */
+    double top = id <= 2 ? 2 * M_PI : M_PI;
+    const double frac[SSLRL_N_OMEGAS] = {-1, -0.5, -0.25, -0.125, 0, 0.125, 0.25, 0.5, 1};
+    for (int i = 0; i < SSLRL_N_OMEGAS; i++)
+        e->omegas[i] = frac[i] * top;
+    e->n_actions = e->n_dirs * e->n_speeds * SSLRL_N_OMEGAS + SSLRL_N_OMEGAS;
+    e->n_features = e->moving_ball ? 7 : 3;
+    return SSLRL_OK;
+}
+
+int sslrl_experiment_is_kick(const sslrl_experiment *e, int a)
+{
+    return e && a >= e->n_actions - SSLRL_N_OMEGAS && a < e->n_actions;
+}
+
+int sslrl_experiment_action(const sslrl_experiment *e, int a, sslrl_command *out)
+{
+    if (!e || !out || a < 0 || a >= e->n_actions)
+        return SSLRL_EINVAL;
+    memset(out, 0, sizeof *out);
+    int moving = e->n_actions - SSLRL_N_OMEGAS;
+    out->omega = e->omegas[a % SSLRL_N_OMEGAS];
+    if (a >= moving) {
+        out->kick = 1;
+        return SSLRL_OK;
+    }
+    int t = a / SSLRL_N_OMEGAS;
+    out->v = e->speeds[t % e->n_speeds];
+    out->theta = 2 * M_PI * (t / e->n_speeds) / e->n_dirs;
+    return SSLRL_OK;
+}
+
+double sslrl_experiment_cost(sslrl_outcome o)
+{
+    if (o == SSLRL_OUTCOME_GOAL)
+        return 0.0;
+    return o == SSLRL_OUTCOME_NONE ? 0.01 : 1.0;
+}
+
+int sslrl_outcome_is_failure(sslrl_outcome o)
+{
+    return o != SSLRL_OUTCOME_NONE && o != SSLRL_OUTCOME_GOAL;
+}
+
+int sslrl_experiment_start(const sslrl_experiment *e, const sslrl_world_params *p, uint64_t seed,
+                           sslrl_state *s)
+{
+    if (!e || !p || !s || sslrl_world_params_check(p) != SSLRL_OK)
+        return SSLRL_EINVAL;
+    const sslrl_field *f = &p->field;
+    const double margin = 0.1, hx = f->length / 2, hy = f->width / 2;
+    sslrl_rng rng;
+    sslrl_rng_seed(&rng, seed);
+    memset(s, 0, sizeof *s);
+    s->touch_time = -1;
+    s->keeper_mode = e->keeper_mode;
+    do {
+        s->ball[0] = sslrl_rng_range(&rng, 0, hx - margin);
+        s->ball[1] = sslrl_rng_range(&rng, -hy + margin, hy - margin);
+    } while (sslrl_field_in_defense(f, s->ball[0], s->ball[1]));
+    for (;;) {
+        double d = sslrl_rng_range(&rng, 0.3, 2.0);
+        double a = sslrl_rng_range(&rng, -M_PI, M_PI);
+        double x = s->ball[0] + d * cos(a), y = s->ball[1] + d * sin(a);
+        if (fabs(x) <= hx && fabs(y) <= hy && !sslrl_field_in_defense(f, x, y)) {
+            s->robot[0] = x;
+            s->robot[1] = y;
+            break;
+        }
+    }
+    s->robot[2] = sslrl_rng_range(&rng, -M_PI, M_PI);
+    if (e->moving_ball) {
+        double sp = sslrl_rng_range(&rng, 0.5, 1.5);
+        double a = sslrl_rng_range(&rng, 0, 2 * M_PI);
+        s->ball[2] = sp * cos(a);
+        s->ball[3] = sp * sin(a);
+    }
+    if (e->keeper_mode == SSLRL_KEEPER_CONFINED) {
+        s->keeper[0] = hx;
+        s->keeper[1] = sslrl_rng_range(&rng, -f->goal_width / 2, f->goal_width / 2);
+    } else if (e->keeper_mode == SSLRL_KEEPER_SMARTER) {
+        s->keeper[0] = hx;
+        s->keeper[1] = 0;
+    }
+    s->keeper_home[0] = s->keeper[0];
+    s->keeper_home[1] = s->keeper[1];
+    return SSLRL_OK;
+}
+
+void sslrl_experiment_target(const sslrl_experiment *e, const sslrl_world_params *p,
+                             const sslrl_state *s, double target[2])
+{
+    const sslrl_field *f = &p->field;
+    double gx = f->length / 2, gw = f->goal_width / 2;
+    const double *b = s->ball;
+    target[0] = gx;
+    target[1] = 0;
+    if (e->keeper_mode == SSLRL_KEEPER_NONE || b[0] >= gx)
+        return;
+    /* Angles of the posts and of the keeper's shadow, as seen from the ball. */
+    double a_lo = atan2(-gw - b[1], gx - b[0]);
+    double a_hi = atan2(gw - b[1], gx - b[0]);
+    double kx = s->keeper[0] - b[0], ky = s->keeper[1] - b[1];
+    double kd = sqrt(kx * kx + ky * ky);
+    double r = p->robot_radius + p->ball_radius;
+    double half = kd > r ? asin(r / kd) : M_PI / 2;
+    double ka = atan2(ky, kx);
+    double s_lo = ka - half, s_hi = ka + half;
+    double best_lo = a_lo, best_hi = a_hi;
+    if (s_hi > a_lo && s_lo < a_hi) { /* the shadow falls on the mouth */
+        double left = s_lo - a_lo, right = a_hi - s_hi;
+        if (left <= 0 && right <= 0)
+            return; /* fully covered: aim at the centre */
+        if (left >= right) {
+            best_hi = s_lo;
+        } else {
+            best_lo = s_hi;
+        }
+    }
+    double mid = 0.5 * (best_lo + best_hi);
+    target[1] = b[1] + (gx - b[0]) * tan(mid);
+}
+
+void sslrl_experiment_features(const sslrl_experiment *e, const sslrl_world_params *p,
+                               const sslrl_state *s, double *x)
+{
+    double t[2];
+    sslrl_experiment_target(e, p, s, t);
+    const double *b = s->ball, *r = s->robot;
+    double bt = atan2(t[1] - b[1], t[0] - b[0]);
+    double dx = b[0] - r[0], dy = b[1] - r[1];
+    x[0] = sqrt(dx * dx + dy * dy);
+    x[1] = sslrl__wrap(r[2] - bt);
+    x[2] = sslrl__wrap(atan2(dy, dx) - bt);
+    if (!e->moving_ball)
+        return;
+    double c = cos(bt), sn = sin(bt);
+    x[3] = b[2] * c + b[3] * sn;
+    x[4] = -b[2] * sn + b[3] * c;
+    x[5] = s->robot_vel[0] * c + s->robot_vel[1] * sn;
+    x[6] = -s->robot_vel[0] * sn + s->robot_vel[1] * c;
+}
+
+int sslrl__experiment_step(const sslrl_experiment *e, sslrl_world *w, int a, int *n_first,
+                           int *followed)
+{
+    sslrl_command c;
+    if (!w || sslrl_experiment_action(e, a, &c) != SSLRL_OK)
+        return SSLRL_EINVAL;
+    sslrl_state s;
+    sslrl_world_get_state(w, &s);
+    int was_kicked = s.kicked;
+    int rc = sslrl_world_step(w, &c);
+    if (rc != SSLRL_OK)
+        return rc;
+    *n_first = sslrl__world_last_substeps(w);
+    *followed = 0;
+    sslrl_world_get_state(w, &s);
+    if (s.kicked && !was_kicked) {
+        const sslrl_command still = {0, 0, 0, 0};
+        while (s.outcome == SSLRL_OUTCOME_NONE) {
+            *followed = 1;
+            sslrl_world_step(w, &still);
+            sslrl_world_get_state(w, &s);
+        }
+    }
+    return SSLRL_OK;
+}
+
+int sslrl_experiment_step(const sslrl_experiment *e, sslrl_world *w, int a)
+{
+    int n, followed;
+    return sslrl__experiment_step(e, w, a, &n, &followed);
+}

@@ -1,0 +1,201 @@
+/* The one-step lookahead shared by the trainer and the server. */
+#include "sslrl/skill.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "sslrl/error.h"
+#include "world_internal.h"
+
+struct sslrl_skill {
+    sslrl_experiment e;
+    sslrl_world_params p;
+    sslrl_world *w;
+    sslrl_mlp *m;
+    double gamma;
+    sslrl_command cmd[SSLRL_MAX_ACTIONS];
+    sslrl_state next[SSLRL_MAX_ACTIONS];
+    double q[SSLRL_MAX_ACTIONS];
+    double X[SSLRL_MAX_ACTIONS * SSLRL_MAX_FEATURES];
+    double y[SSLRL_MAX_ACTIONS];
+    int idx[SSLRL_MAX_ACTIONS];
+    double ball_xy[2 * SSLRL_MAX_SUBSTEPS];
+};
+
+int sslrl_skill_create(const sslrl_experiment *e, const sslrl_world_params *p, const sslrl_mlp *m,
+                       double gamma, sslrl_skill **out)
+{
+    if (!e || !p || !m || !out || !(gamma > 0 && gamma <= 1) || e->n_actions < 1 ||
+        e->n_actions > SSLRL_MAX_ACTIONS || e->n_features < 1 || e->n_features > SSLRL_MAX_FEATURES)
+        return SSLRL_EINVAL;
+    if (sslrl_mlp_size(m, 0) != e->n_features)
+        return SSLRL_EMISMATCH;
+    sslrl_skill *k = calloc(1, sizeof *k);
+    if (!k)
+        return SSLRL_ENOMEM;
+    k->e = *e;
+    k->p = *p;
+    k->gamma = gamma;
+    int rc = sslrl_world_create(p, &k->w);
+    if (rc == SSLRL_OK) {
+        int n = sslrl_mlp_n_layers(m), sizes[SSLRL_MLP_MAX_LAYERS];
+        for (int i = 0; i < n; i++)
+            sizes[i] = sslrl_mlp_size(m, i);
+        rc = sslrl_mlp_create(n, sizes, e->n_actions, 0, &k->m);
+        if (rc == SSLRL_OK)
+            rc = sslrl_mlp_copy_params(k->m, m);
+    }
+    for (int a = 0; rc == SSLRL_OK && a < e->n_actions; a++)
+        rc = sslrl_experiment_action(e, a, &k->cmd[a]);
+    if (rc != SSLRL_OK) {
+        sslrl_skill_destroy(k);
+        return rc;
+    }
+    *out = k;
+    return SSLRL_OK;
+}
+
+void sslrl_skill_destroy(sslrl_skill *k)
+{
+    if (!k)
+        return;
+    sslrl_world_destroy(k->w);
+    sslrl_mlp_destroy(k->m);
+    free(k);
+}
+
+sslrl_mlp *sslrl_skill_mlp(sslrl_skill *k) { return k->m; }
+sslrl_world *sslrl_skill_world(sslrl_skill *k) { return k->w; }
+const sslrl_experiment *sslrl_skill_experiment(const sslrl_skill *k) { return &k->e; }
+const sslrl_state *sslrl_skill_next_states(const sslrl_skill *k) { return k->next; }
+const double *sslrl_skill_q(const sslrl_skill *k) { return k->q; }
+
+/* Could the straight path of translation (vx, vy) from the robot's start
+ * come within touching distance of the ghost ball at any substep run? */
+static int may_touch(const sslrl_skill *k, const double robot[3], const double vel[3], int n_run)
+{
+    double td = sslrl__touch_distance(&k->p);
+    double td2 = td * td;
+    for (int i = 0; i < n_run; i++) {
+        double t = i * k->p.substep;
+        double dx = k->ball_xy[2 * i] - (robot[0] + vel[0] * t);
+        double dy = k->ball_xy[2 * i + 1] - (robot[1] + vel[1] * t);
+        if (dx * dx + dy * dy < td2)
+            return 1;
+    }
+    return 0;
+}
+
+/* Fills next[a] for the nine actions first..first+8 that share one
+ * translation, from one physical state `base` reached after n substeps. */
+static void fan_out(sslrl_skill *k, const sslrl_state *s, const sslrl_state *base, int first, int n)
+{
+    for (int j = 0; j < SSLRL_N_OMEGAS; j++) {
+        k->next[first + j] = *base;
+        sslrl__finish_robot(&k->p, &k->next[first + j], s->robot, &k->cmd[first + j], n);
+    }
+}
+
+int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out)
+{
+    if (!k || !s || !out || s->outcome != SSLRL_OUTCOME_NONE ||
+        sslrl_world_set_state(k->w, s) != SSLRL_OK)
+        return SSLRL_EINVAL;
+    const sslrl_experiment *e = &k->e;
+    const int n_act = e->n_actions, n_moving = n_act - SSLRL_N_OMEGAS;
+    int rollouts = 0, n_run;
+
+    /* 1. The ball's own rollout, without the agent. */
+    sslrl_state ghost;
+    const sslrl_command still = {0, 0, 0, 0};
+    sslrl_world_step_ghost(k->w, &still, k->ball_xy, &n_run);
+    sslrl_world_get_state(k->w, &ghost);
+    rollouts++;
+
+    /* 2. The kick, once for all nine kick actions, when it reaches the ball. */
+    if (!s->kicked && sslrl_world_ball_at_kicker(&k->p, s->robot, s->ball)) {
+        sslrl_state kicked;
+        int n1, followed;
+        sslrl_world_set_state(k->w, s);
+        sslrl__experiment_step(e, k->w, n_moving, &n1, &followed);
+        sslrl_world_get_state(k->w, &kicked);
+        rollouts++;
+        for (int j = 0; j < SSLRL_N_OMEGAS; j++) {
+            sslrl_state *nx = &k->next[n_moving + j];
+            *nx = kicked;
+            if (followed) {
+                sslrl_world_robot_pose(s->robot, &k->cmd[n_moving + j], n1 * k->p.substep, nx->robot);
+                nx->robot_vel[0] = nx->robot_vel[1] = nx->robot_vel[2] = 0.0;
+            } else {
+                sslrl__finish_robot(&k->p, nx, s->robot, &k->cmd[n_moving + j], n1);
+            }
+        }
+    } else {
+        double vel[3] = {0, 0, 0};
+        if (may_touch(k, s->robot, vel, n_run)) {
+            sslrl_state rep;
+            sslrl_world_set_state(k->w, s);
+            sslrl_world_step(k->w, &k->cmd[n_moving]);
+            sslrl_world_get_state(k->w, &rep);
+            rollouts++;
+            fan_out(k, s, &rep, n_moving, sslrl__world_last_substeps(k->w));
+        } else {
+            fan_out(k, s, &ghost, n_moving, n_run);
+        }
+    }
+
+    /* 3. Every translation: shares the ghost unless it may touch the ball. */
+    for (int first = 0; first < n_moving; first += SSLRL_N_OMEGAS) {
+        double vel[3];
+        sslrl__command_velocity(s->robot[2], &k->cmd[first], vel);
+        if (may_touch(k, s->robot, vel, n_run)) {
+            sslrl_state rep;
+            sslrl_world_set_state(k->w, s);
+            sslrl_world_step(k->w, &k->cmd[first]);
+            sslrl_world_get_state(k->w, &rep);
+            rollouts++;
+            fan_out(k, s, &rep, first, sslrl__world_last_substeps(k->w));
+        } else {
+            fan_out(k, s, &ghost, first, n_run);
+        }
+    }
+
+    /* 4. Costs, one batched forward over the non-terminal next states. */
+    int n_live = 0;
+    const int nf = e->n_features;
+    for (int a = 0; a < n_act; a++) {
+        const sslrl_state *nx = &k->next[a];
+        if (nx->outcome != SSLRL_OUTCOME_NONE) {
+            k->q[a] = sslrl_experiment_cost((sslrl_outcome)nx->outcome);
+        } else {
+            sslrl_experiment_features(e, &k->p, nx, &k->X[n_live * nf]);
+            k->idx[n_live++] = a;
+        }
+    }
+    if (n_live > 0 && sslrl_mlp_forward_batch(k->m, k->X, n_live, k->y) != SSLRL_OK)
+        return SSLRL_EINVAL;
+    const double step_cost = sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
+    for (int i = 0; i < n_live; i++)
+        k->q[k->idx[i]] = step_cost + k->gamma * k->y[i];
+
+    int best = 0;
+    for (int a = 1; a < n_act; a++)
+        if (k->q[a] < k->q[best])
+            best = a;
+    out->action = best;
+    out->value = k->q[best];
+    out->command = k->cmd[best];
+    out->n_rollouts = rollouts;
+    return SSLRL_OK;
+}
+
+int sslrl_skill_rollout(sslrl_skill *k, const sslrl_state *s, int a, sslrl_state *next)
+{
+    if (!k || !s || !next || a < 0 || a >= k->e.n_actions || sslrl_world_set_state(k->w, s) != SSLRL_OK)
+        return SSLRL_EINVAL;
+    int rc = sslrl_experiment_step(&k->e, k->w, a);
+    if (rc == SSLRL_OK)
+        sslrl_world_get_state(k->w, next);
+    return rc;
+}

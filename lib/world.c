@@ -1,0 +1,626 @@
+/* The ODE model of the field: ball, agent, keeper, goals and walls. */
+#include "sslrl/world.h"
+
+#include <math.h>
+#include <pthread.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <ode/ode.h>
+
+#include "sslrl/error.h"
+#include "world_internal.h"
+
+#define MAX_WALLS 16
+#define MAX_CONTACTS 4
+#define TOUCH_MARGIN 1e-3 /* metres added to the contact distance when the
+                             lookahead decides an action cannot touch */
+
+struct sslrl_world {
+    sslrl_world_params p;
+    dWorldID world;
+    dJointGroupID contacts;
+    dThreadingImplementationID threading;
+    dBodyID ball, robot, keeper;
+    dGeomID gball, grobot, gkeeper;
+    dGeomID walls[MAX_WALLS];
+    int n_walls;
+    int n_sub;
+    int last_n; /* substeps the last step ran */
+    sslrl_state s;
+};
+
+/* ---- ODE's process and thread initialisation ---------------------------- */
+
+static pthread_once_t ode_once = PTHREAD_ONCE_INIT;
+static void ode_init(void) { dInitODE2(0); }
+static _Thread_local int ode_thread_ready;
+
+static void ode_thread(void)
+{
+    pthread_once(&ode_once, ode_init);
+    if (!ode_thread_ready) {
+        dAllocateODEDataForThread(dAllocateMaskAll);
+        ode_thread_ready = 1;
+    }
+}
+
+void sslrl_world_thread_cleanup(void)
+{
+    if (ode_thread_ready) {
+        dCleanupODEAllDataForThread();
+        ode_thread_ready = 0;
+    }
+}
+
+/* ---- field geometry -------------------------------------------------------- */
+
+int sslrl_field_preset_get(sslrl_field_preset preset, sslrl_field *f)
+{
+    if (!f)
+        return SSLRL_EINVAL;
+    memset(f, 0, sizeof *f);
+    f->goal_depth = 0.18;
+    f->goal_wall = 0.02;
+    switch (preset) {
+    case SSLRL_FIELD_PAPER:
+        f->length = 6.05;
+        f->width = 4.05;
+        f->goal_width = 0.70;
+        f->boundary = 0.25;
+        f->defense_shape = SSLRL_DEFENSE_ROUNDED;
+        f->defense_radius = 0.80;
+        f->defense_stretch = 0.35;
+        return SSLRL_OK;
+    case SSLRL_FIELD_DIV_B:
+        f->length = 9.0;
+        f->width = 6.0;
+        f->goal_width = 1.0;
+        f->boundary = 0.30;
+        f->defense_shape = SSLRL_DEFENSE_RECT;
+        f->defense_width = 2.0;
+        f->defense_depth = 1.0;
+        return SSLRL_OK;
+    case SSLRL_FIELD_DIV_A:
+        f->length = 12.0;
+        f->width = 9.0;
+        f->goal_width = 1.8;
+        f->boundary = 0.30;
+        f->defense_shape = SSLRL_DEFENSE_RECT;
+        f->defense_width = 3.6;
+        f->defense_depth = 1.8;
+        return SSLRL_OK;
+    }
+    return SSLRL_EINVAL;
+}
+
+int sslrl_field_preset_parse(const char *name, sslrl_field_preset *out)
+{
+    static const struct { const char *name; sslrl_field_preset p; } t[] = {
+        {"paper", SSLRL_FIELD_PAPER}, {"divb", SSLRL_FIELD_DIV_B}, {"diva", SSLRL_FIELD_DIV_A},
+    };
+    if (!name || !out)
+        return SSLRL_EINVAL;
+    for (size_t i = 0; i < sizeof t / sizeof t[0]; i++) {
+        if (strcasecmp(name, t[i].name) == 0) {
+            *out = t[i].p;
+            return SSLRL_OK;
+        }
+    }
+    return SSLRL_EINVAL;
+}
+
+int sslrl_field_in_defense(const sslrl_field *f, double x, double y)
+{
+    double gx = f->length / 2;
+    if (x > gx)
+        return 0;
+    if (f->defense_shape == SSLRL_DEFENSE_RECT)
+        return gx - x <= f->defense_depth && fabs(y) <= f->defense_width / 2;
+    /* Distance to the segment x = gx, |y| <= stretch/2. */
+    double h = f->defense_stretch / 2;
+    double dy = fabs(y) > h ? fabs(y) - h : 0.0;
+    double dx = gx - x;
+    return dx * dx + dy * dy <= f->defense_radius * f->defense_radius;
+}
+
+int sslrl_field_defense_border(const sslrl_field *f, double x, double y, double *bx, double *by)
+{
+    double gx = f->length / 2;
+    if (sslrl_field_in_defense(f, x, y))
+        return SSLRL_EINVAL;
+    /* Bisection on the segment goal centre -> (x, y): inside at 0, outside at 1. */
+    double lo = 0.0, hi = 1.0;
+    for (int i = 0; i < 60; i++) {
+        double mid = 0.5 * (lo + hi);
+        if (sslrl_field_in_defense(f, gx + mid * (x - gx), mid * y))
+            lo = mid;
+        else
+            hi = mid;
+    }
+    *bx = gx + lo * (x - gx);
+    *by = lo * y;
+    return SSLRL_OK;
+}
+
+/* ---- parameters ------------------------------------------------------------- */
+
+void sslrl_world_params_default(sslrl_world_params *p, sslrl_field_preset preset)
+{
+    memset(p, 0, sizeof *p);
+    if (sslrl_field_preset_get(preset, &p->field) != SSLRL_OK)
+        sslrl_field_preset_get(SSLRL_FIELD_PAPER, &p->field);
+    p->ball_radius = 0.0215;
+    p->ball_mass = 0.046;
+    p->ball_decel = 0.5;
+    p->ball_max_speed = 6.5;
+    p->robot_radius = 0.09;
+    p->robot_height = 0.15;
+    p->kicker_half_width = 0.04;
+    p->kick_reach = 0.01;
+    p->kick_force = 50.0;
+    p->kick_duration = 0.005;
+    p->substep = 0.005;
+    p->decision_step = 0.05;
+    p->wall_restitution = 0.5;
+    p->robot_restitution = 0.3;
+    p->keeper_max_speed = 2.0;
+    p->keeper_max_accel = 4.0;
+    p->keeper_reaction = 0.05;
+    p->episode_limit = 10.0;
+}
+
+static int pos(double v) { return isfinite(v) && v > 0; }
+
+int sslrl_world_params_check(const sslrl_world_params *p)
+{
+    if (!p)
+        return SSLRL_EINVAL;
+    const sslrl_field *f = &p->field;
+    if (!pos(f->length) || !pos(f->width) || !pos(f->goal_width) || !pos(f->goal_depth) ||
+        !pos(f->goal_wall) || !pos(f->boundary) || f->goal_width >= f->width)
+        return SSLRL_EINVAL;
+    if (f->defense_shape == SSLRL_DEFENSE_ROUNDED) {
+        if (!pos(f->defense_radius) || !isfinite(f->defense_stretch) || f->defense_stretch < 0)
+            return SSLRL_EINVAL;
+    } else if (f->defense_shape == SSLRL_DEFENSE_RECT) {
+        if (!pos(f->defense_width) || !pos(f->defense_depth))
+            return SSLRL_EINVAL;
+    } else {
+        return SSLRL_EINVAL;
+    }
+    if (!pos(p->ball_radius) || !pos(p->ball_mass) || !isfinite(p->ball_decel) || p->ball_decel < 0 ||
+        !pos(p->ball_max_speed) || !pos(p->robot_radius) || !pos(p->robot_height) ||
+        !pos(p->kicker_half_width) || !isfinite(p->kick_reach) || p->kick_reach < 0 ||
+        !pos(p->kick_force) || !pos(p->kick_duration) || !pos(p->substep) ||
+        !pos(p->decision_step) || !isfinite(p->wall_restitution) || !isfinite(p->robot_restitution) ||
+        p->wall_restitution < 0 || p->wall_restitution > 1 || p->robot_restitution < 0 ||
+        p->robot_restitution > 1 || !pos(p->keeper_max_speed) || !pos(p->keeper_max_accel) ||
+        !isfinite(p->keeper_reaction) || p->keeper_reaction < 0 || !pos(p->episode_limit))
+        return SSLRL_EINVAL;
+    double n = p->decision_step / p->substep;
+    if (fabs(n - floor(n + 0.5)) > 1e-9 || n < 1 || n > SSLRL_MAX_SUBSTEPS)
+        return SSLRL_EINVAL;
+    return SSLRL_OK;
+}
+
+/* ---- small geometry helpers ----------------------------------------------- */
+
+double sslrl__wrap(double a)
+{
+    if (a >= -M_PI && a < M_PI)
+        return a;
+    a = fmod(a + M_PI, 2 * M_PI);
+    if (a < 0)
+        a += 2 * M_PI;
+    return a - M_PI;
+}
+
+void sslrl__command_velocity(double heading, const sslrl_command *c, double vel[3])
+{
+    double dir = heading + c->theta;
+    /* An exact +0 when standing still, whatever the heading. */
+    vel[0] = c->v == 0 ? 0.0 : c->v * cos(dir);
+    vel[1] = c->v == 0 ? 0.0 : c->v * sin(dir);
+    vel[2] = c->omega;
+}
+
+void sslrl_world_robot_pose(const double robot[3], const sslrl_command *c, double t, double out[3])
+{
+    double vel[3];
+    sslrl__command_velocity(robot[2], c, vel);
+    out[0] = robot[0] + vel[0] * t;
+    out[1] = robot[1] + vel[1] * t;
+    out[2] = sslrl__wrap(robot[2] + vel[2] * t);
+}
+
+int sslrl_world_ball_at_kicker(const sslrl_world_params *p, const double robot[3], const double ball[2])
+{
+    double dx = ball[0] - robot[0], dy = ball[1] - robot[1];
+    double c = cos(robot[2]), s = sin(robot[2]);
+    double fx = dx * c + dy * s, fy = -dx * s + dy * c;
+    double reach = p->robot_radius + p->ball_radius + p->kick_reach;
+    return fx > 0 && fabs(fy) <= p->kicker_half_width && dx * dx + dy * dy <= reach * reach;
+}
+
+void sslrl__finish_robot(const sslrl_world_params *p, sslrl_state *s, const double start[3],
+                         const sslrl_command *c, int n_run)
+{
+    double t = n_run * p->substep;
+    sslrl_world_robot_pose(start, c, t, s->robot);
+    sslrl__command_velocity(start[2], c, s->robot_vel);
+    if (s->outcome != SSLRL_OUTCOME_NONE)
+        return;
+    const sslrl_field *f = &p->field;
+    if (fabs(s->robot[0]) > f->length / 2 || fabs(s->robot[1]) > f->width / 2)
+        s->outcome = SSLRL_OUTCOME_ROBOT_OUT;
+    else if (sslrl_field_in_defense(f, s->robot[0], s->robot[1]))
+        s->outcome = SSLRL_OUTCOME_DEFENSE;
+    else if (s->time >= p->episode_limit - 1e-9)
+        s->outcome = SSLRL_OUTCOME_TIMEOUT;
+}
+
+const char *sslrl_outcome_name(sslrl_outcome o)
+{
+    static const char *names[SSLRL_OUTCOME_COUNT] = {
+        "none", "goal", "wide", "out", "keeper", "short", "robot_out", "defense", "timeout",
+    };
+    return (unsigned)o < SSLRL_OUTCOME_COUNT ? names[o] : "unknown";
+}
+
+/* ---- creation ----------------------------------------------------------------- */
+
+static void add_wall(sslrl_world *w, double cx, double cy, double lx, double ly)
+{
+    double h = w->p.robot_height;
+    dGeomID g = dCreateBox(0, lx, ly, h);
+    dGeomSetPosition(g, cx, cy, h / 2);
+    w->walls[w->n_walls++] = g;
+}
+
+static dBodyID make_robot(sslrl_world *w, dGeomID *geom)
+{
+    dBodyID b = dBodyCreate(w->world);
+    dBodySetKinematic(b);
+    *geom = dCreateCylinder(0, w->p.robot_radius, w->p.robot_height);
+    dGeomSetBody(*geom, b);
+    dBodySetPosition(b, 0, 0, w->p.robot_height / 2);
+    return b;
+}
+
+int sslrl_world_create(const sslrl_world_params *p, sslrl_world **out)
+{
+    if (!out || sslrl_world_params_check(p) != SSLRL_OK)
+        return SSLRL_EINVAL;
+    sslrl_world *w = calloc(1, sizeof *w);
+    if (!w)
+        return SSLRL_ENOMEM;
+    ode_thread();
+    w->p = *p;
+    w->n_sub = (int)floor(p->decision_step / p->substep + 0.5);
+    w->world = dWorldCreate();
+    dWorldSetGravity(w->world, 0, 0, 0);
+    dWorldSetAutoDisableFlag(w->world, 0);
+    w->threading = dThreadingAllocateSelfThreadedImplementation();
+    dWorldSetStepThreadingImplementation(w->world, dThreadingImplementationGetFunctions(w->threading),
+                                         w->threading);
+    w->contacts = dJointGroupCreate(0);
+
+    dMass m;
+    w->ball = dBodyCreate(w->world);
+    dMassSetSphereTotal(&m, p->ball_mass, p->ball_radius);
+    dBodySetMass(w->ball, &m);
+    w->gball = dCreateSphere(0, p->ball_radius);
+    dGeomSetBody(w->gball, w->ball);
+    w->robot = make_robot(w, &w->grobot);
+    w->keeper = make_robot(w, &w->gkeeper);
+
+    /* Goals at both ends (posts are the front faces of the side walls),
+     * then the boundary walls. */
+    const sslrl_field *f = &p->field;
+    double t = f->goal_wall, gx = f->length / 2, gw = f->goal_width / 2;
+    for (int side = -1; side <= 1; side += 2) {
+        add_wall(w, side * (gx + f->goal_depth + t / 2), 0, t, 2 * gw + 2 * t);
+        add_wall(w, side * (gx + f->goal_depth / 2), gw + t / 2, f->goal_depth, t);
+        add_wall(w, side * (gx + f->goal_depth / 2), -(gw + t / 2), f->goal_depth, t);
+    }
+    double bx = gx + f->boundary, by = f->width / 2 + f->boundary;
+    add_wall(w, bx + t / 2, 0, t, 2 * by + 2 * t);
+    add_wall(w, -(bx + t / 2), 0, t, 2 * by + 2 * t);
+    add_wall(w, 0, by + t / 2, 2 * bx + 2 * t, t);
+    add_wall(w, 0, -(by + t / 2), 2 * bx + 2 * t, t);
+
+    sslrl_state s;
+    memset(&s, 0, sizeof s);
+    s.ball[0] = 0.5;
+    s.robot[0] = -0.5;
+    s.touch_time = -1;
+    sslrl_world_set_state(w, &s);
+    *out = w;
+    return SSLRL_OK;
+}
+
+void sslrl_world_destroy(sslrl_world *w)
+{
+    if (!w)
+        return;
+    ode_thread();
+    for (int i = 0; i < w->n_walls; i++)
+        dGeomDestroy(w->walls[i]);
+    dGeomDestroy(w->gball);
+    dGeomDestroy(w->grobot);
+    dGeomDestroy(w->gkeeper);
+    dJointGroupDestroy(w->contacts);
+    dWorldSetStepThreadingImplementation(w->world, NULL, NULL);
+    dThreadingFreeImplementation(w->threading);
+    dWorldDestroy(w->world);
+    free(w);
+}
+
+const sslrl_world_params *sslrl_world_params_of(const sslrl_world *w) { return &w->p; }
+int sslrl_world_substeps(const sslrl_world *w) { return w->n_sub; }
+
+/* ---- state -------------------------------------------------------------------- */
+
+static int finite_n(const double *v, int n)
+{
+    for (int i = 0; i < n; i++)
+        if (!isfinite(v[i]))
+            return 0;
+    return 1;
+}
+
+int sslrl_world_set_state(sslrl_world *w, const sslrl_state *s)
+{
+    if (!w || !s || !finite_n(s->ball, 4) || !finite_n(s->robot, 3) || !finite_n(s->robot_vel, 3) ||
+        !finite_n(s->keeper, 4) || !finite_n(s->keeper_home, 2) || !isfinite(s->time) ||
+        !isfinite(s->touch_time) || s->keeper_mode < SSLRL_KEEPER_NONE ||
+        s->keeper_mode > SSLRL_KEEPER_SMARTER || s->outcome < 0 || s->outcome >= SSLRL_OUTCOME_COUNT)
+        return SSLRL_EINVAL;
+    w->s = *s;
+    return SSLRL_OK;
+}
+
+void sslrl_world_get_state(const sslrl_world *w, sslrl_state *s) { *s = w->s; }
+
+/* ---- the keeper ------------------------------------------------------------------ */
+
+/* Where the keeper wants to be now. */
+static void keeper_target(const sslrl_world_params *p, const sslrl_state *s, double tgt[2])
+{
+    const sslrl_field *f = &p->field;
+    double gx = f->length / 2, gw = f->goal_width / 2;
+    const double *b = s->ball;
+    int react = s->touch_time >= 0 && s->time >= s->touch_time + p->keeper_reaction - 1e-12;
+    if (s->keeper_mode == SSLRL_KEEPER_CONFINED) {
+        double y = s->keeper_home[1];
+        if (react) {
+            y = b[1];
+            if (b[2] > 1e-9 && b[0] < gx)
+                y = b[1] + b[3] * (gx - b[0]) / b[2];
+        }
+        tgt[0] = s->keeper_home[0];
+        tgt[1] = y < -gw ? -gw : y > gw ? gw : y;
+        return;
+    }
+    /* Smarter keeper. Before the touch: the border point on the ball-goal
+     * line. After: the point of the ball's path closest to the keeper. */
+    double px = b[0], py = b[1];
+    double sp2 = b[2] * b[2] + b[3] * b[3];
+    if (react && sp2 > 1e-12) {
+        double u = ((s->keeper[0] - b[0]) * b[2] + (s->keeper[1] - b[1]) * b[3]) / sp2;
+        if (u < 0)
+            u = 0;
+        px = b[0] + u * b[2];
+        py = b[1] + u * b[3];
+        if (sslrl_field_in_defense(f, px, py)) {
+            tgt[0] = px;
+            tgt[1] = py;
+            return;
+        }
+    }
+    if (sslrl_field_defense_border(f, px, py, &tgt[0], &tgt[1]) != SSLRL_OK) {
+        tgt[0] = px; /* the ball itself is in the area: go for it */
+        tgt[1] = py;
+    }
+}
+
+/* One substep of keeper motion: accelerate towards the target with a
+ * braking profile, within the speed and acceleration limits. */
+static void keeper_move(const sslrl_world_params *p, sslrl_state *s, double dt)
+{
+    double tgt[2];
+    keeper_target(p, s, tgt);
+    double *k = s->keeper;
+    double dx = tgt[0] - k[0], dy = tgt[1] - k[1];
+    double d = sqrt(dx * dx + dy * dy);
+    double vdes[2] = {0, 0};
+    if (d > 1e-6) {
+        double sp = sqrt(2 * p->keeper_max_accel * d);
+        if (sp > p->keeper_max_speed)
+            sp = p->keeper_max_speed;
+        if (sp * dt > d)
+            sp = d / dt;
+        vdes[0] = sp * dx / d;
+        vdes[1] = sp * dy / d;
+    }
+    double ax = vdes[0] - k[2], ay = vdes[1] - k[3];
+    double a = sqrt(ax * ax + ay * ay), amax = p->keeper_max_accel * dt;
+    if (a > amax) {
+        ax *= amax / a;
+        ay *= amax / a;
+    }
+    k[2] += ax;
+    k[3] += ay;
+    if (s->keeper_mode == SSLRL_KEEPER_CONFINED)
+        k[2] = 0;
+}
+
+/* ---- stepping -------------------------------------------------------------------------- */
+
+static int collide_ball(sslrl_world *w, dGeomID other, dBodyID body, double bounce)
+{
+    dContact c[MAX_CONTACTS];
+    int n = dCollide(w->gball, other, MAX_CONTACTS, &c[0].geom, sizeof(dContact));
+    for (int i = 0; i < n; i++) {
+        c[i].surface.mode = dContactBounce;
+        c[i].surface.mu = 0;
+        c[i].surface.bounce = bounce;
+        c[i].surface.bounce_vel = 0.01;
+        dJointID j = dJointCreateContact(w->world, w->contacts, &c[i]);
+        dJointAttach(j, w->ball, body);
+    }
+    return n;
+}
+
+static void place_kinematic(dBodyID b, double x, double y, double z, double vx, double vy)
+{
+    dBodySetPosition(b, x, y, z);
+    dBodySetLinearVel(b, vx, vy, 0);
+    dBodySetAngularVel(b, 0, 0, 0);
+}
+
+/* Ball terminal checks after a substep. */
+static void ball_checks(const sslrl_world_params *p, sslrl_state *s, int hit_keeper)
+{
+    const sslrl_field *f = &p->field;
+    const double *b = s->ball;
+    if (hit_keeper)
+        s->outcome = SSLRL_OUTCOME_KEEPER;
+    else if (b[0] > f->length / 2)
+        s->outcome = fabs(b[1]) < f->goal_width / 2 ? SSLRL_OUTCOME_GOAL : SSLRL_OUTCOME_WIDE;
+    else if (b[0] < -f->length / 2 || fabs(b[1]) > f->width / 2)
+        s->outcome = SSLRL_OUTCOME_OUT;
+    else if (s->kicked && b[2] == 0 && b[3] == 0)
+        s->outcome = SSLRL_OUTCOME_SHORT;
+}
+
+/* Runs the substeps of one decision; returns how many ran. with_robot = 0
+ * leaves the agent out of the ball's collisions (the ghost rollout). */
+static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, double *ball_xy)
+{
+    const sslrl_world_params *p = &w->p;
+    sslrl_state *s = &w->s;
+    const double dt = p->substep;
+    double start[3] = {s->robot[0], s->robot[1], s->robot[2]};
+    double vel[3], pose[3];
+    sslrl__command_velocity(start[2], c, vel);
+
+    /* The kick: decided once, at the start of the step. */
+    int kick_sub = 0;
+    double kick_fx = 0, kick_fy = 0;
+    if (with_robot && c->kick && !s->kicked && sslrl_world_ball_at_kicker(p, start, s->ball)) {
+        int n_kick = (int)ceil(p->kick_duration / dt - 1e-9);
+        double dv = p->kick_force * p->kick_duration / p->ball_mass;
+        double hx = cos(start[2]), hy = sin(start[2]);
+        double u = s->ball[2] * hx + s->ball[3] * hy;
+        double v2 = s->ball[2] * s->ball[2] + s->ball[3] * s->ball[3];
+        double vm = p->ball_max_speed;
+        double disc = u * u - v2 + vm * vm;
+        double dv_max = disc > 0 ? -u + sqrt(disc) : 0;
+        if (dv > dv_max)
+            dv = dv_max > 0 ? dv_max : 0;
+        double force = dv * p->ball_mass / (n_kick * dt);
+        kick_fx = force * hx;
+        kick_fy = force * hy;
+        kick_sub = n_kick;
+        s->kicked = 1;
+    }
+
+    int k;
+    for (k = 0; k < w->n_sub && s->outcome == SSLRL_OUTCOME_NONE; k++) {
+        if (ball_xy) {
+            ball_xy[2 * k] = s->ball[0];
+            ball_xy[2 * k + 1] = s->ball[1];
+        }
+        sslrl_world_robot_pose(start, c, k * dt, pose);
+        place_kinematic(w->robot, pose[0], pose[1], p->robot_height / 2, vel[0], vel[1]);
+        int has_keeper = s->keeper_mode != SSLRL_KEEPER_NONE;
+        if (has_keeper) {
+            keeper_move(p, s, dt);
+            place_kinematic(w->keeper, s->keeper[0], s->keeper[1], p->robot_height / 2, s->keeper[2],
+                            s->keeper[3]);
+        } else {
+            place_kinematic(w->keeper, 0, 0, -10, 0, 0); /* far below the field */
+        }
+        dBodySetPosition(w->ball, s->ball[0], s->ball[1], p->ball_radius);
+        dBodySetLinearVel(w->ball, s->ball[2], s->ball[3], 0);
+
+        for (int i = 0; i < w->n_walls; i++)
+            collide_ball(w, w->walls[i], NULL, p->wall_restitution);
+        int hit_robot = with_robot ? collide_ball(w, w->grobot, w->robot, p->robot_restitution) : 0;
+        int hit_keeper = has_keeper ? collide_ball(w, w->gkeeper, w->keeper, p->robot_restitution) : 0;
+        if (hit_robot && s->touch_time < 0)
+            s->touch_time = s->time;
+
+        double sp = sqrt(s->ball[2] * s->ball[2] + s->ball[3] * s->ball[3]);
+        if (sp > 0) {
+            if (sp <= p->ball_decel * dt && k >= kick_sub) {
+                dBodySetLinearVel(w->ball, 0, 0, 0);
+            } else {
+                double fr = p->ball_mass * p->ball_decel / sp;
+                dBodyAddForce(w->ball, -fr * s->ball[2], -fr * s->ball[3], 0);
+            }
+        }
+        if (k < kick_sub)
+            dBodyAddForce(w->ball, kick_fx, kick_fy, 0);
+
+        dWorldStep(w->world, dt);
+        dJointGroupEmpty(w->contacts);
+
+        const dReal *bp = dBodyGetPosition(w->ball);
+        const dReal *bv = dBodyGetLinearVel(w->ball);
+        s->ball[0] = bp[0];
+        s->ball[1] = bp[1];
+        s->ball[2] = bv[0];
+        s->ball[3] = bv[1];
+        dBodySetQuaternion(w->ball, (dQuaternion){1, 0, 0, 0});
+        dBodySetAngularVel(w->ball, 0, 0, 0);
+        dBodySetForce(w->ball, 0, 0, 0);
+        dBodySetTorque(w->ball, 0, 0, 0);
+        if (has_keeper) {
+            s->keeper[0] += s->keeper[2] * dt;
+            s->keeper[1] += s->keeper[3] * dt;
+        }
+        s->time += dt;
+        ball_checks(p, s, hit_keeper);
+    }
+    return k;
+}
+
+int sslrl_world_step(sslrl_world *w, const sslrl_command *c)
+{
+    if (!w || !c || !isfinite(c->theta) || !isfinite(c->v) || !isfinite(c->omega))
+        return SSLRL_EINVAL;
+    w->last_n = 0;
+    if (w->s.outcome != SSLRL_OUTCOME_NONE)
+        return SSLRL_OK;
+    ode_thread();
+    double start[3] = {w->s.robot[0], w->s.robot[1], w->s.robot[2]};
+    w->last_n = run_substeps(w, c, 1, NULL);
+    sslrl__finish_robot(&w->p, &w->s, start, c, w->last_n);
+    return SSLRL_OK;
+}
+
+int sslrl_world_step_ghost(sslrl_world *w, const sslrl_command *c, double *ball_xy, int *n_run)
+{
+    if (!w || !c || !ball_xy || !n_run || !isfinite(c->theta) || !isfinite(c->v) ||
+        !isfinite(c->omega))
+        return SSLRL_EINVAL;
+    memset(ball_xy, 0, sizeof(double) * 2 * (size_t)w->n_sub);
+    *n_run = 0;
+    if (w->s.outcome != SSLRL_OUTCOME_NONE)
+        return SSLRL_OK;
+    ode_thread();
+    sslrl_command still = *c;
+    still.kick = 0;
+    *n_run = run_substeps(w, &still, 0, ball_xy);
+    return SSLRL_OK;
+}
+
+double sslrl__touch_distance(const sslrl_world_params *p)
+{
+    return p->robot_radius + p->ball_radius + TOUCH_MARGIN;
+}
+
+int sslrl__world_last_substeps(const sslrl_world *w) { return w->last_n; }

@@ -1,0 +1,31 @@
+/* Library-private helpers shared by world.c, experiment.c and skill.c. */
+#ifndef SSLRL_WORLD_INTERNAL_H
+#define SSLRL_WORLD_INTERNAL_H
+
+#include "sslrl/world.h"
+
+#define SSLRL_MAX_SUBSTEPS 100
+
+/* a wrapped into [-pi, pi). */
+double sslrl__wrap(double a);
+/* The field-frame velocity (vx, vy, omega) of command c from heading. */
+void sslrl__command_velocity(double heading, const sslrl_command *c, double vel[3]);
+/* Sets the agent's pose and velocity after n_run substeps of c begun at
+ * start, then (if the state is not yet terminal) the robot's terminal
+ * checks: out of the field, in the defense area, time limit. */
+void sslrl__finish_robot(const sslrl_world_params *p, sslrl_state *s, const double start[3],
+                         const sslrl_command *c, int n_run);
+/* Centre distance below which the agent may touch the ball (contact
+ * distance plus a safety margin). */
+double sslrl__touch_distance(const sslrl_world_params *p);
+
+/* Substeps run by the last sslrl_world_step() (0 if it started terminal). */
+int sslrl__world_last_substeps(const sslrl_world *w);
+
+struct sslrl_experiment;
+/* sslrl_experiment_step(), also telling how many substeps its first
+ * decision step ran and whether a kick was then followed to its outcome. */
+int sslrl__experiment_step(const struct sslrl_experiment *e, sslrl_world *w, int a, int *n_first,
+                           int *followed);
+
+#endif
