@@ -197,3 +197,46 @@ int sslrl_experiment_step(const sslrl_experiment *e, sslrl_world *w, int a)
     int n, followed;
     return sslrl__experiment_step(e, w, a, &n, &followed);
 }
+
+/* Index of the value in v[0..n) nearest to x. */
+static int nearest(const double *v, int n, double x)
+{
+    int best = 0;
+    for (int i = 1; i < n; i++)
+        if (fabs(v[i] - x) < fabs(v[best] - x))
+            best = i;
+    return best;
+}
+
+int sslrl_experiment_scripted_action(const sslrl_experiment *e, const sslrl_world_params *p,
+                                     const sslrl_state *s)
+{
+    double t[2];
+    sslrl_experiment_target(e, p, s, t);
+    const double *b = s->ball, *r = s->robot;
+    double aim = atan2(t[1] - b[1], t[0] - b[0]);
+    double ux = cos(aim), uy = sin(aim);
+    double turn = sslrl__wrap(aim - r[2]);
+    int om = nearest(e->omegas, SSLRL_N_OMEGAS, turn / p->decision_step);
+    int n_moving = e->n_actions - SSLRL_N_OMEGAS;
+    if (sslrl_world_ball_at_kicker(p, r, b) && fabs(turn) < 0.03)
+        return n_moving + SSLRL_N_OMEGAS / 2; /* kick, omega 0 */
+    /* The spot behind the ball; from the wrong side, a detour around it. */
+    double behind = p->robot_radius + p->ball_radius + 0.005;
+    double gx = b[0] - behind * ux, gy = b[1] - behind * uy;
+    double rx = r[0] - b[0], ry = r[1] - b[1];
+    if (rx * ux + ry * uy > -0.05) {
+        double side = (-uy * rx + ux * ry) >= 0 ? 1.0 : -1.0;
+        gx = b[0] - 0.3 * ux - side * 0.3 * uy;
+        gy = b[1] - 0.3 * uy + side * 0.3 * ux;
+    }
+    double dx = gx - r[0], dy = gy - r[1], d = sqrt(dx * dx + dy * dy);
+    if (d < 0.01)
+        return n_moving + om; /* in place: turn only (no kick: the ball is not at the kicker) */
+    double rel = fmod(atan2(dy, dx) - r[2] + 4 * M_PI, 2 * M_PI);
+    int dir = (int)lround(rel / (2 * M_PI) * e->n_dirs) % e->n_dirs;
+    int sp = 0;
+    while (sp + 1 < e->n_speeds && e->speeds[sp + 1] * p->decision_step <= d)
+        sp++;
+    return (dir * e->n_speeds + sp) * SSLRL_N_OMEGAS + om;
+}

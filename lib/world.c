@@ -456,6 +456,24 @@ static void keeper_move(const sslrl_world_params *p, sslrl_state *s, double dt)
         k[2] = 0;
 }
 
+/* Moves the keeper by its velocity; a keeper that would leave its ground
+ * (the goal mouth for the confined one, the defense area for the smarter
+ * one) stops at its edge instead. */
+static void keeper_advance(const sslrl_world_params *p, sslrl_state *s, double dt)
+{
+    double *k = s->keeper, gw = p->field.goal_width / 2;
+    double x = k[0] + k[2] * dt, y = k[1] + k[3] * dt;
+    if (s->keeper_mode == SSLRL_KEEPER_SMARTER && !sslrl_field_in_defense(&p->field, x, y)) {
+        sslrl_field_defense_border(&p->field, x, y, &x, &y);
+        k[2] = k[3] = 0;
+    } else if (s->keeper_mode == SSLRL_KEEPER_CONFINED && fabs(y) > gw) {
+        y = y > 0 ? gw : -gw;
+        k[3] = 0;
+    }
+    k[0] = x;
+    k[1] = y;
+}
+
 /* ---- stepping -------------------------------------------------------------------------- */
 
 static int collide_ball(sslrl_world *w, dGeomID other, dBodyID body, double bounce)
@@ -525,6 +543,8 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
         kick_fy = force * hy;
         kick_sub = n_kick;
         s->kicked = 1;
+        if (s->touch_time < 0)
+            s->touch_time = s->time;
     }
 
     int k;
@@ -578,10 +598,8 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
         dBodySetAngularVel(w->ball, 0, 0, 0);
         dBodySetForce(w->ball, 0, 0, 0);
         dBodySetTorque(w->ball, 0, 0, 0);
-        if (has_keeper) {
-            s->keeper[0] += s->keeper[2] * dt;
-            s->keeper[1] += s->keeper[3] * dt;
-        }
+        if (has_keeper)
+            keeper_advance(p, s, dt);
         s->time += dt;
         ball_checks(p, s, hit_keeper);
     }

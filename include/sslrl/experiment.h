@@ -104,6 +104,14 @@ int sslrl_outcome_is_failure(sslrl_outcome o);
  * SSLRL_EINVAL. */
 int sslrl_experiment_step(const sslrl_experiment *e, sslrl_world *w, int a);
 
+/* A hand-written baseline policy: go to the spot behind the ball on the
+ * ball-target line (around the ball when on the wrong side), turn to the
+ * target, kick when the ball is at the kicker and the heading is within
+ * 0.03 rad of the target direction. Used by the episode drawings and as a
+ * baseline in the evaluation. Returns an action index. */
+int sslrl_experiment_scripted_action(const sslrl_experiment *e, const sslrl_world_params *p,
+                                     const sslrl_state *s);
+
 #ifdef __cplusplus
 }
 #endif

@@ -1,0 +1,307 @@
+/* The six experiments: action sets, state variables, targets, starts, costs. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include <cmocka.h>
+
+#include <math.h>
+#include <string.h>
+
+#include "sslrl/error.h"
+#include "sslrl/experiment.h"
+
+static sslrl_world_params P;
+
+static int setup(void **st)
+{
+    (void)st;
+    sslrl_world_params_default(&P, SSLRL_FIELD_PAPER);
+    return 0;
+}
+
+static int in_set(const double *set, int n, double x)
+{
+    for (int i = 0; i < n; i++)
+        if (fabs(set[i] - x) < 1e-12)
+            return 1;
+    return 0;
+}
+
+static void test_action_counts_and_values(void **st)
+{
+    (void)st;
+    const int counts[7] = {0, 657, 981, 1953, 1953, 1953, 1953};
+    const double om12[9] = {-2 * M_PI, -M_PI, -M_PI / 2, -M_PI / 4, 0, M_PI / 4, M_PI / 2, M_PI, 2 * M_PI};
+    const double om36[9] = {-M_PI, -M_PI / 2, -M_PI / 4, -M_PI / 8, 0, M_PI / 8, M_PI / 4, M_PI / 2, M_PI};
+    for (int id = 1; id <= 6; id++) {
+        sslrl_experiment e;
+        assert_int_equal(sslrl_experiment_get(id, &e), SSLRL_OK);
+        assert_int_equal(e.n_actions, counts[id]);
+        assert_int_equal(e.n_features, (id == 2 || id == 5 || id == 6) ? 7 : 3);
+        const double *om = id <= 2 ? om12 : om36;
+        const double sp[3] = {0.5, 1.0, 2.0};
+        int ns = id == 1 ? 2 : 3, nd = id <= 2 ? 36 : 72;
+        int kicks = 0, seen_omega[9] = {0};
+        static int seen[72][3][9];
+        memset(seen, 0, sizeof seen);
+        for (int a = 0; a < e.n_actions; a++) {
+            sslrl_command c;
+            assert_int_equal(sslrl_experiment_action(&e, a, &c), SSLRL_OK);
+            assert_true(in_set(om, 9, c.omega));
+            int oi = 0;
+            while (fabs(om[oi] - c.omega) > 1e-12)
+                oi++;
+            if (c.kick) {
+                kicks++;
+                assert_true(c.v == 0 && c.theta == 0);
+                assert_true(sslrl_experiment_is_kick(&e, a));
+                seen_omega[oi]++;
+                continue;
+            }
+            assert_false(sslrl_experiment_is_kick(&e, a));
+            assert_true(in_set(sp, ns, c.v));
+            double k = c.theta / (2 * M_PI) * nd;
+            int di = (int)lround(k);
+            assert_true(fabs(k - di) < 1e-9 && di >= 0 && di < nd);
+            int si = c.v == 0.5 ? 0 : c.v == 1.0 ? 1 : 2;
+            seen[di][si][oi]++;
+        }
+        assert_int_equal(kicks, 9);
+        for (int i = 0; i < 9; i++)
+            assert_int_equal(seen_omega[i], 1);
+        for (int d = 0; d < nd; d++)
+            for (int s = 0; s < ns; s++)
+                for (int o = 0; o < 9; o++)
+                    assert_int_equal(seen[d][s][o], 1); /* every combination once */
+    }
+    sslrl_experiment e;
+    assert_int_equal(sslrl_experiment_get(0, &e), SSLRL_EINVAL);
+    assert_int_equal(sslrl_experiment_get(7, &e), SSLRL_EINVAL);
+    sslrl_experiment_get(1, &e);
+    sslrl_command c;
+    assert_int_equal(sslrl_experiment_action(&e, -1, &c), SSLRL_EINVAL);
+    assert_int_equal(sslrl_experiment_action(&e, 657, &c), SSLRL_EINVAL);
+}
+
+static sslrl_state st0(void)
+{
+    sslrl_state s;
+    memset(&s, 0, sizeof s);
+    s.touch_time = -1;
+    return s;
+}
+
+static void test_features_hand_computed(void **st)
+{
+    (void)st;
+    sslrl_experiment e;
+    sslrl_experiment_get(1, &e);
+    double x[7];
+    double gx = P.field.length / 2;
+    /* Robot behind the ball on the ball-goal line, facing the goal. */
+    sslrl_state s = st0();
+    s.ball[0] = 1.0;
+    s.robot[0] = 0.0;
+    sslrl_experiment_features(&e, &P, &s, x);
+    assert_true(fabs(x[0] - 1.0) < 1e-12 && fabs(x[1]) < 1e-12 && fabs(x[2]) < 1e-12);
+    /* Robot 1 m to the right of the ball, facing it (heading +90 deg). */
+    s.robot[0] = 1.0;
+    s.robot[1] = -1.0;
+    s.robot[2] = M_PI / 2;
+    sslrl_experiment_features(&e, &P, &s, x);
+    assert_true(fabs(x[0] - 1.0) < 1e-12);
+    assert_true(fabs(x[1] - M_PI / 2) < 1e-12);
+    assert_true(fabs(x[2] - M_PI / 2) < 1e-12);
+    /* Wrapping: target direction -45 deg, heading 170 deg: alpha = 215 deg -> -145 deg. */
+    s.ball[0] = gx - 1.0;
+    s.ball[1] = 1.0;
+    s.robot[0] = s.ball[0] - 0.5;
+    s.robot[1] = s.ball[1];
+    s.robot[2] = 170 * M_PI / 180;
+    sslrl_experiment_features(&e, &P, &s, x);
+    assert_true(fabs(x[0] - 0.5) < 1e-12);
+    assert_true(fabs(x[1] - (-145 * M_PI / 180)) < 1e-12);
+    assert_true(fabs(x[2] - (45 * M_PI / 180)) < 1e-12);
+    /* Robot between ball and goal: beta = -pi (wrapped into [-pi, pi)). */
+    s = st0();
+    s.ball[0] = 0.0;
+    s.robot[0] = 0.5;
+    sslrl_experiment_features(&e, &P, &s, x);
+    assert_true(fabs(x[2] + M_PI) < 1e-12);
+    /* Moving ball: velocities in the ball-target frame. */
+    sslrl_experiment_get(2, &e);
+    s = st0();
+    s.ball[0] = gx;
+    s.ball[1] = -1.0; /* target straight up the y axis from here */
+    s.ball[2] = 1.0;
+    s.robot[0] = gx - 0.5;
+    s.robot[1] = -1.0;
+    s.robot_vel[1] = 2.0;
+    s.ball[0] = gx - 1e-9;
+    sslrl_experiment_features(&e, &P, &s, x);
+    assert_true(fabs(x[3]) < 1e-6 && fabs(x[4] + 1.0) < 1e-6);
+    assert_true(fabs(x[5] - 2.0) < 1e-6 && fabs(x[6]) < 1e-6);
+}
+
+static void test_target_rule(void **st)
+{
+    (void)st;
+    sslrl_experiment e;
+    double t[2], gx = P.field.length / 2, gw = P.field.goal_width / 2;
+    sslrl_state s = st0();
+    s.ball[0] = 1.0;
+    sslrl_experiment_get(1, &e);
+    sslrl_experiment_target(&e, &P, &s, t);
+    assert_true(t[0] == gx && t[1] == 0);
+    /* Keeper near the left post: aim into the right (negative y) gap. */
+    sslrl_experiment_get(3, &e);
+    s.keeper_mode = SSLRL_KEEPER_CONFINED;
+    s.keeper[0] = gx;
+    s.keeper[1] = 0.2;
+    sslrl_experiment_target(&e, &P, &s, t);
+    assert_true(t[0] == gx && t[1] < 0 && t[1] > -gw);
+    /* Keeper near the right post: the left gap. */
+    s.keeper[1] = -0.2;
+    sslrl_experiment_target(&e, &P, &s, t);
+    assert_true(t[1] > 0 && t[1] < gw);
+    /* The aim line from the ball misses the keeper's disc. */
+    double ang = atan2(t[1] - s.ball[1], t[0] - s.ball[0]);
+    double kang = atan2(s.keeper[1] - s.ball[1], s.keeper[0] - s.ball[0]);
+    double kd = hypot(s.keeper[0] - s.ball[0], s.keeper[1] - s.ball[1]);
+    assert_true(kd * sin(fabs(ang - kang)) > P.robot_radius + P.ball_radius);
+    /* A keeper right in front of the ball covers everything: the centre. */
+    s.keeper[0] = s.ball[0] + 0.12;
+    s.keeper[1] = 0;
+    sslrl_experiment_target(&e, &P, &s, t);
+    assert_true(t[0] == gx && t[1] == 0);
+}
+
+static void test_starts(void **st)
+{
+    (void)st;
+    const sslrl_field *f = &P.field;
+    for (int id = 1; id <= 6; id++) {
+        sslrl_experiment e;
+        sslrl_experiment_get(id, &e);
+        double min_sp = 9, max_sp = 0, sum_x = 0;
+        for (uint64_t seed = 0; seed < 500; seed++) {
+            sslrl_state s, s2;
+            assert_int_equal(sslrl_experiment_start(&e, &P, seed, &s), SSLRL_OK);
+            assert_int_equal(sslrl_experiment_start(&e, &P, seed, &s2), SSLRL_OK);
+            assert_memory_equal(&s, &s2, sizeof s);
+            assert_true(s.ball[0] >= 0 && s.ball[0] <= f->length / 2 - 0.1);
+            assert_true(fabs(s.ball[1]) <= f->width / 2 - 0.1);
+            assert_false(sslrl_field_in_defense(f, s.ball[0], s.ball[1]));
+            double d = hypot(s.ball[0] - s.robot[0], s.ball[1] - s.robot[1]);
+            assert_true(d >= 0.3 - 1e-12 && d <= 2.0 + 1e-12);
+            assert_true(fabs(s.robot[0]) <= f->length / 2 && fabs(s.robot[1]) <= f->width / 2);
+            assert_false(sslrl_field_in_defense(f, s.robot[0], s.robot[1]));
+            assert_true(s.robot[2] >= -M_PI && s.robot[2] < M_PI);
+            double sp = hypot(s.ball[2], s.ball[3]);
+            if (e.moving_ball) {
+                assert_true(sp >= 0.5 - 1e-12 && sp <= 1.5 + 1e-12);
+            } else {
+                assert_true(sp == 0);
+            }
+            if (sp < min_sp) min_sp = sp;
+            if (sp > max_sp) max_sp = sp;
+            sum_x += s.ball[0];
+            assert_int_equal(s.keeper_mode, e.keeper_mode);
+            if (e.keeper_mode == SSLRL_KEEPER_CONFINED)
+                assert_true(s.keeper[0] == f->length / 2 && fabs(s.keeper[1]) <= f->goal_width / 2);
+            assert_int_equal(s.outcome, SSLRL_OUTCOME_NONE);
+            assert_true(s.touch_time == -1 && s.time == 0 && s.kicked == 0);
+        }
+        if (e.moving_ball)
+            assert_true(min_sp < 0.6 && max_sp > 1.4);
+        /* Uniform over [0, 2.925] less the defense area: mean near 1.4. */
+        assert_true(sum_x / 500 > 1.2 && sum_x / 500 < 1.6);
+    }
+    sslrl_experiment e;
+    sslrl_experiment_get(1, &e);
+    sslrl_state a, b;
+    sslrl_experiment_start(&e, &P, 1, &a);
+    sslrl_experiment_start(&e, &P, 2, &b);
+    assert_true(memcmp(&a, &b, sizeof a) != 0);
+    assert_int_equal(sslrl_experiment_start(NULL, &P, 1, &a), SSLRL_EINVAL);
+}
+
+static void test_costs(void **st)
+{
+    (void)st;
+    assert_true(sslrl_experiment_cost(SSLRL_OUTCOME_GOAL) == 0.0);
+    assert_true(sslrl_experiment_cost(SSLRL_OUTCOME_NONE) == 0.01);
+    for (int o = SSLRL_OUTCOME_WIDE; o < SSLRL_OUTCOME_COUNT; o++) {
+        assert_true(sslrl_experiment_cost((sslrl_outcome)o) == 1.0);
+        assert_true(sslrl_outcome_is_failure((sslrl_outcome)o));
+    }
+    assert_false(sslrl_outcome_is_failure(SSLRL_OUTCOME_GOAL));
+    assert_false(sslrl_outcome_is_failure(SSLRL_OUTCOME_NONE));
+    assert_string_equal(sslrl_outcome_name(SSLRL_OUTCOME_DEFENSE), "defense");
+    assert_string_equal(sslrl_outcome_name((sslrl_outcome)42), "unknown");
+}
+
+static void test_kick_step_is_terminal(void **st)
+{
+    (void)st;
+    sslrl_experiment e;
+    sslrl_experiment_get(4, &e);
+    sslrl_world *w = NULL;
+    assert_int_equal(sslrl_world_create(&P, &w), SSLRL_OK);
+    for (uint64_t seed = 0; seed < 20; seed++) {
+        sslrl_state s;
+        sslrl_experiment_start(&e, &P, seed, &s);
+        double h = (double)seed * 0.3;
+        double d = P.robot_radius + P.ball_radius + 0.003;
+        s.robot[0] = s.ball[0] - d * cos(h);
+        s.robot[1] = s.ball[1] - d * sin(h);
+        s.robot[2] = h;
+        sslrl_world_set_state(w, &s);
+        assert_int_equal(sslrl_experiment_step(&e, w, e.n_actions - 1), SSLRL_OK);
+        sslrl_world_get_state(w, &s);
+        assert_int_not_equal(s.outcome, SSLRL_OUTCOME_NONE);
+        assert_int_equal(s.kicked, 1);
+    }
+    assert_int_equal(sslrl_experiment_step(&e, w, e.n_actions), SSLRL_EINVAL);
+    sslrl_world_destroy(w);
+}
+
+static void test_scripted_baseline_scores(void **st)
+{
+    (void)st;
+    /* The hand-written baseline scores in most stationary, keeper-less
+     * episodes: a check that goals are reachable in this world at all. */
+    sslrl_experiment e;
+    sslrl_experiment_get(1, &e);
+    sslrl_world *w = NULL;
+    sslrl_world_create(&P, &w);
+    int goals = 0;
+    for (uint64_t seed = 0; seed < 50; seed++) {
+        sslrl_state s;
+        sslrl_experiment_start(&e, &P, SSLRL_TEST_SEED_BASE + seed, &s);
+        sslrl_world_set_state(w, &s);
+        while (!s.outcome) {
+            sslrl_experiment_step(&e, w, sslrl_experiment_scripted_action(&e, &P, &s));
+            sslrl_world_get_state(w, &s);
+        }
+        goals += s.outcome == SSLRL_OUTCOME_GOAL;
+    }
+    assert_true(goals >= 30);
+    sslrl_world_destroy(w);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_action_counts_and_values),
+        cmocka_unit_test(test_features_hand_computed),
+        cmocka_unit_test(test_target_rule),
+        cmocka_unit_test(test_starts),
+        cmocka_unit_test(test_costs),
+        cmocka_unit_test(test_kick_step_is_terminal),
+        cmocka_unit_test(test_scripted_baseline_scores),
+    };
+    return cmocka_run_group_tests(tests, setup, NULL);
+}

@@ -1,0 +1,273 @@
+/* The lookahead: its fast path against full per-action rollouts, its
+ * argmin, its error paths and its use from two threads. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include <cmocka.h>
+
+#include <math.h>
+#include <pthread.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "sslrl/error.h"
+#include "sslrl/rng.h"
+#include "sslrl/skill.h"
+
+static sslrl_world_params P;
+
+static int setup(void **st)
+{
+    (void)st;
+    sslrl_world_params_default(&P, SSLRL_FIELD_PAPER);
+    return 0;
+}
+
+static sslrl_skill *make_skill(int id, uint64_t seed)
+{
+    sslrl_experiment e;
+    sslrl_experiment_get(id, &e);
+    int sizes[4] = {e.n_features, 16, 16, 1};
+    sslrl_mlp *m = NULL;
+    assert_int_equal(sslrl_mlp_create(4, sizes, 4, seed, &m), SSLRL_OK);
+    sslrl_skill *k = NULL;
+    assert_int_equal(sslrl_skill_create(&e, &P, m, 0.98, &k), SSLRL_OK);
+    sslrl_mlp_destroy(m);
+    return k;
+}
+
+/* A random state; kind 0: anywhere, 1: touching the ball, 2: ball at the
+ * kicker, 3: a few cm from the ball. */
+static sslrl_state random_state(const sslrl_experiment *e, sslrl_rng *r, int kind)
+{
+    sslrl_state s;
+    sslrl_experiment_start(e, &P, sslrl_rng_next(r), &s);
+    double contact = P.robot_radius + P.ball_radius;
+    double a = sslrl_rng_range(r, -M_PI, M_PI), d = contact;
+    if (kind == 1)
+        d = contact + sslrl_rng_range(r, -0.002, 0.004);
+    else if (kind == 2)
+        d = contact + sslrl_rng_range(r, 0.0, P.kick_reach);
+    else if (kind == 3)
+        d = contact + sslrl_rng_range(r, 0.0, 0.12);
+    if (kind) {
+        double x = s.ball[0] - d * cos(a), y = s.ball[1] - d * sin(a);
+        if (fabs(x) < P.field.length / 2 && fabs(y) < P.field.width / 2 &&
+            !sslrl_field_in_defense(&P.field, x, y)) {
+            s.robot[0] = x;
+            s.robot[1] = y;
+            s.robot[2] = kind == 2 ? a + sslrl_rng_range(r, -0.3, 0.3) : s.robot[2];
+        }
+    }
+    if (sslrl_rng_uniform(r) < 0.3) { /* later in the episode: keeper alerted */
+        s.time = sslrl_rng_range(r, 0, 9.9);
+        s.touch_time = sslrl_rng_uniform(r) < 0.5 ? -1 : s.time - 0.02;
+    }
+    return s;
+}
+
+static void check_against_rollouts(int id, int n_states, int stride)
+{
+    sslrl_skill *k = make_skill(id, 3);
+    const sslrl_experiment *e = sslrl_skill_experiment(k);
+    sslrl_rng r;
+    sslrl_rng_seed(&r, 1000 + id);
+    sslrl_state *fast = malloc(sizeof(sslrl_state) * SSLRL_MAX_ACTIONS);
+    int compared = 0, touching = 0;
+    for (int i = 0; i < n_states; i++) {
+        sslrl_state s = random_state(e, &r, i % 4);
+        sslrl_decision d;
+        assert_int_equal(sslrl_skill_decide(k, &s, &d), SSLRL_OK);
+        touching += d.n_rollouts > 1;
+        memcpy(fast, sslrl_skill_next_states(k), sizeof(sslrl_state) * e->n_actions);
+        int off = (int)sslrl_rng_below(&r, (uint32_t)stride);
+        for (int a = off; a < e->n_actions; a += stride) {
+            sslrl_state full;
+            assert_int_equal(sslrl_skill_rollout(k, &s, a, &full), SSLRL_OK);
+            if (memcmp(&full, &fast[a], sizeof full) != 0)
+                fail_msg("exp %d state %d action %d: fast path differs from the rollout "
+                         "(ball %.17g,%.17g vs %.17g,%.17g; outcome %d vs %d)",
+                         id, i, a, fast[a].ball[0], fast[a].ball[1], full.ball[0], full.ball[1],
+                         fast[a].outcome, full.outcome);
+            compared++;
+        }
+        /* The kick actions always, at the kicker or not. */
+        for (int a = e->n_actions - SSLRL_N_OMEGAS; a < e->n_actions; a++) {
+            sslrl_state full;
+            sslrl_skill_rollout(k, &s, a, &full);
+            assert_memory_equal(&full, &fast[a], sizeof full);
+        }
+    }
+    assert_true(compared > n_states * (e->n_actions / stride - 1));
+    assert_true(touching > n_states / 3); /* the touching regime was exercised */
+    free(fast);
+    sslrl_skill_destroy(k);
+}
+
+static void test_fast_path_equals_rollout_exp1(void **st) { (void)st; check_against_rollouts(1, 40, 3); }
+static void test_fast_path_equals_rollout_exp2(void **st) { (void)st; check_against_rollouts(2, 40, 5); }
+static void test_fast_path_equals_rollout_exp3(void **st) { (void)st; check_against_rollouts(3, 30, 9); }
+static void test_fast_path_equals_rollout_exp4(void **st) { (void)st; check_against_rollouts(4, 30, 9); }
+static void test_fast_path_equals_rollout_exp5(void **st) { (void)st; check_against_rollouts(5, 30, 9); }
+static void test_fast_path_equals_rollout_exp6(void **st) { (void)st; check_against_rollouts(6, 30, 9); }
+
+static void test_q_and_argmin(void **st)
+{
+    (void)st;
+    sslrl_skill *k = make_skill(3, 5);
+    const sslrl_experiment *e = sslrl_skill_experiment(k);
+    sslrl_rng r;
+    sslrl_rng_seed(&r, 77);
+    for (int i = 0; i < 10; i++) {
+        sslrl_state s = random_state(e, &r, i % 4);
+        sslrl_decision d;
+        assert_int_equal(sslrl_skill_decide(k, &s, &d), SSLRL_OK);
+        const double *q = sslrl_skill_q(k);
+        const sslrl_state *nx = sslrl_skill_next_states(k);
+        for (int a = 0; a < e->n_actions; a++) {
+            assert_true(q[a] >= d.value);
+            if (q[a] == d.value)
+                assert_true(a >= d.action); /* lowest index on ties */
+            double expect;
+            if (nx[a].outcome) {
+                expect = sslrl_experiment_cost((sslrl_outcome)nx[a].outcome);
+            } else {
+                double x[7], v;
+                sslrl_experiment_features(e, &P, &nx[a], x);
+                sslrl_mlp_forward(sslrl_skill_mlp(k), x, &v);
+                expect = 0.01 + 0.98 * v;
+            }
+            assert_true(fabs(q[a] - expect) < 1e-12);
+        }
+        sslrl_command c;
+        sslrl_experiment_action(e, d.action, &c);
+        assert_memory_equal(&c, &d.command, sizeof c);
+    }
+    sslrl_skill_destroy(k);
+}
+
+static void test_scoring_kick_is_chosen(void **st)
+{
+    (void)st;
+    /* At the kicker, 1 m from the goal, facing its centre: the kick scores
+     * (cost 0), nothing else can, so the lookahead kicks. */
+    sslrl_skill *k = make_skill(1, 9);
+    const sslrl_experiment *e = sslrl_skill_experiment(k);
+    sslrl_state s;
+    sslrl_experiment_start(e, &P, 1, &s);
+    double gx = P.field.length / 2, d = P.robot_radius + P.ball_radius + 0.002;
+    s.ball[0] = gx - 1.0;
+    s.ball[1] = 0.5;
+    double h = atan2(-0.5, 1.0);
+    s.robot[0] = s.ball[0] - d * cos(h);
+    s.robot[1] = s.ball[1] - d * sin(h);
+    s.robot[2] = h;
+    sslrl_decision dec;
+    assert_int_equal(sslrl_skill_decide(k, &s, &dec), SSLRL_OK);
+    assert_true(sslrl_experiment_is_kick(e, dec.action));
+    assert_true(dec.value == 0.0);
+    assert_true(dec.command.kick == 1);
+    assert_int_equal(sslrl_skill_next_states(k)[dec.action].outcome, SSLRL_OUTCOME_GOAL);
+    /* Facing away from the goal, the kick misses: cost 1, not chosen. */
+    s.robot[2] = h + M_PI / 2;
+    s.robot[0] = s.ball[0] - d * cos(s.robot[2]);
+    s.robot[1] = s.ball[1] - d * sin(s.robot[2]);
+    assert_int_equal(sslrl_skill_decide(k, &s, &dec), SSLRL_OK);
+    const double *q = sslrl_skill_q(k);
+    assert_true(q[e->n_actions - 1] == 1.0);
+    assert_false(sslrl_experiment_is_kick(e, dec.action));
+    sslrl_skill_destroy(k);
+}
+
+static void test_errors(void **st)
+{
+    (void)st;
+    sslrl_skill *k = make_skill(2, 1);
+    const sslrl_experiment *e = sslrl_skill_experiment(k);
+    sslrl_state s;
+    sslrl_decision d;
+    sslrl_experiment_start(e, &P, 1, &s);
+    assert_int_equal(sslrl_skill_decide(k, NULL, &d), SSLRL_EINVAL);
+    assert_int_equal(sslrl_skill_decide(k, &s, NULL), SSLRL_EINVAL);
+    sslrl_state bad = s;
+    bad.ball[3] = NAN;
+    assert_int_equal(sslrl_skill_decide(k, &bad, &d), SSLRL_EINVAL);
+    bad = s;
+    bad.outcome = SSLRL_OUTCOME_GOAL;
+    assert_int_equal(sslrl_skill_decide(k, &bad, &d), SSLRL_EINVAL);
+    assert_int_equal(sslrl_skill_rollout(k, &s, -1, &bad), SSLRL_EINVAL);
+    assert_int_equal(sslrl_skill_decide(k, &s, &d), SSLRL_OK); /* still works */
+    /* A net for three inputs cannot serve a seven-variable experiment. */
+    int sizes[3] = {3, 8, 1};
+    sslrl_mlp *m = NULL;
+    sslrl_mlp_create(3, sizes, 1, 1, &m);
+    sslrl_skill *k2 = NULL;
+    assert_int_equal(sslrl_skill_create(e, &P, m, 0.9, &k2), SSLRL_EMISMATCH);
+    assert_null(k2);
+    assert_int_equal(sslrl_skill_create(e, &P, m, 0.0, &k2), SSLRL_EINVAL);
+    sslrl_mlp_destroy(m);
+    sslrl_skill_destroy(k);
+}
+
+struct job {
+    int id;
+    int actions[60];
+    double values[60];
+};
+
+static void *job_main(void *arg)
+{
+    struct job *j = arg;
+    sslrl_skill *k = make_skill(j->id, 4);
+    const sslrl_experiment *e = sslrl_skill_experiment(k);
+    sslrl_state s;
+    sslrl_experiment_start(e, &P, 5, &s);
+    for (int i = 0; i < 60; i++) {
+        sslrl_decision d;
+        if (s.outcome) {
+            sslrl_experiment_start(e, &P, 6 + (uint64_t)i, &s);
+        }
+        sslrl_skill_decide(k, &s, &d);
+        j->actions[i] = d.action;
+        j->values[i] = d.value;
+        s = sslrl_skill_next_states(k)[d.action];
+    }
+    sslrl_skill_destroy(k);
+    sslrl_world_thread_cleanup();
+    return NULL;
+}
+
+static void test_two_threads(void **st)
+{
+    (void)st;
+    struct job a[2] = {{.id = 4}, {.id = 5}}, b[2] = {{.id = 4}, {.id = 5}};
+    pthread_t th[2];
+    for (int i = 0; i < 2; i++)
+        assert_int_equal(pthread_create(&th[i], NULL, job_main, &a[i]), 0);
+    for (int i = 0; i < 2; i++)
+        pthread_join(th[i], NULL);
+    for (int i = 0; i < 2; i++) {
+        job_main(&b[i]);
+        assert_memory_equal(a[i].actions, b[i].actions, sizeof a[i].actions);
+        assert_memory_equal(a[i].values, b[i].values, sizeof a[i].values);
+    }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_fast_path_equals_rollout_exp1),
+        cmocka_unit_test(test_fast_path_equals_rollout_exp2),
+        cmocka_unit_test(test_fast_path_equals_rollout_exp3),
+        cmocka_unit_test(test_fast_path_equals_rollout_exp4),
+        cmocka_unit_test(test_fast_path_equals_rollout_exp5),
+        cmocka_unit_test(test_fast_path_equals_rollout_exp6),
+        cmocka_unit_test(test_q_and_argmin),
+        cmocka_unit_test(test_scoring_kick_is_chosen),
+        cmocka_unit_test(test_errors),
+        cmocka_unit_test(test_two_threads),
+    };
+    return cmocka_run_group_tests(tests, setup, NULL);
+}

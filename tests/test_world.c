@@ -1,0 +1,608 @@
+/* The ODE world: field geometry, kicks, rolling, terminal causes, keepers,
+ * determinism, save/restore and threads. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include <cmocka.h>
+
+#include <math.h>
+#include <pthread.h>
+#include <string.h>
+
+#include "sslrl/error.h"
+#include "sslrl/experiment.h"
+#include "sslrl/world.h"
+
+static sslrl_world_params P;
+
+static int setup(void **st)
+{
+    (void)st;
+    sslrl_world_params_default(&P, SSLRL_FIELD_PAPER);
+    return 0;
+}
+
+static sslrl_state base_state(void)
+{
+    sslrl_state s;
+    memset(&s, 0, sizeof s);
+    s.touch_time = -1;
+    s.ball[0] = 1.0;
+    s.robot[0] = -1.0;
+    return s;
+}
+
+static sslrl_world *make(const sslrl_state *s)
+{
+    sslrl_world *w = NULL;
+    assert_int_equal(sslrl_world_create(&P, &w), SSLRL_OK);
+    assert_int_equal(sslrl_world_set_state(w, s), SSLRL_OK);
+    return w;
+}
+
+/* Steps with the command until terminal or n steps; returns the state. */
+static sslrl_state run(sslrl_world *w, const sslrl_command *c, int n)
+{
+    sslrl_state s;
+    for (int i = 0; i < n; i++) {
+        assert_int_equal(sslrl_world_step(w, c), SSLRL_OK);
+        sslrl_world_get_state(w, &s);
+        if (s.outcome)
+            break;
+    }
+    sslrl_world_get_state(w, &s);
+    return s;
+}
+
+/* A robot whose kicker touches the ball, facing direction h. */
+static sslrl_state at_kicker(double bx, double by, double h)
+{
+    sslrl_state s = base_state();
+    double d = P.robot_radius + P.ball_radius + 0.002;
+    s.ball[0] = bx;
+    s.ball[1] = by;
+    s.robot[0] = bx - d * cos(h);
+    s.robot[1] = by - d * sin(h);
+    s.robot[2] = h;
+    return s;
+}
+
+static void test_presets(void **st)
+{
+    (void)st;
+    sslrl_field f;
+    assert_int_equal(sslrl_field_preset_get(SSLRL_FIELD_PAPER, &f), SSLRL_OK);
+    assert_true(f.length == 6.05 && f.width == 4.05 && f.goal_width == 0.70);
+    assert_int_equal(f.defense_shape, SSLRL_DEFENSE_ROUNDED);
+    /* 2012 defense area: r = 0.8 around the posts' stretch of 0.35 m. */
+    assert_true(sslrl_field_in_defense(&f, 3.025 - 0.79, 0.0));
+    assert_false(sslrl_field_in_defense(&f, 3.025 - 0.81, 0.0));
+    assert_true(sslrl_field_in_defense(&f, 3.025 - 0.79, 0.175)); /* straight part */
+    assert_false(sslrl_field_in_defense(&f, 3.025 - 0.79, 0.40));  /* beyond: the arc */
+    assert_true(sslrl_field_in_defense(&f, 3.025, 0.175 + 0.79));
+    assert_false(sslrl_field_in_defense(&f, 3.025, 0.175 + 0.81));
+    assert_false(sslrl_field_in_defense(&f, -3.0, 0.0)); /* only the attacked goal */
+    assert_int_equal(sslrl_field_preset_get(SSLRL_FIELD_DIV_B, &f), SSLRL_OK);
+    assert_true(f.length == 9.0 && f.width == 6.0 && f.goal_width == 1.0);
+    assert_true(sslrl_field_in_defense(&f, 4.5 - 0.99, 0.99));
+    assert_false(sslrl_field_in_defense(&f, 4.5 - 1.01, 0.0));
+    assert_false(sslrl_field_in_defense(&f, 4.0, 1.01));
+    assert_int_equal(sslrl_field_preset_get(SSLRL_FIELD_DIV_A, &f), SSLRL_OK);
+    assert_true(f.length == 12.0 && f.width == 9.0 && f.goal_width == 1.8);
+    assert_true(sslrl_field_in_defense(&f, 6.0 - 1.79, 1.79));
+    assert_false(sslrl_field_in_defense(&f, 6.0 - 1.81, 0.0));
+    assert_int_equal(sslrl_field_preset_get((sslrl_field_preset)7, &f), SSLRL_EINVAL);
+    sslrl_field_preset pr;
+    assert_int_equal(sslrl_field_preset_parse("DivB", &pr), SSLRL_OK);
+    assert_int_equal(pr, SSLRL_FIELD_DIV_B);
+    assert_int_equal(sslrl_field_preset_parse("divc", &pr), SSLRL_EINVAL);
+}
+
+static void test_defense_border(void **st)
+{
+    (void)st;
+    const sslrl_field *f = &P.field;
+    double bx, by;
+    /* Straight ahead of the goal the border is 0.8 m out. */
+    assert_int_equal(sslrl_field_defense_border(f, 0.0, 0.0, &bx, &by), SSLRL_OK);
+    assert_true(fabs(bx - (3.025 - 0.8)) < 1e-9 && fabs(by) < 1e-12);
+    /* On a diagonal the point is on the arc and on the ball-goal line. */
+    assert_int_equal(sslrl_field_defense_border(f, 1.0, 1.5, &bx, &by), SSLRL_OK);
+    double d = hypot(3.025 - bx, by - 0.175);
+    assert_true(fabs(d - 0.8) < 1e-9);
+    assert_true(fabs((by - 0.0) * (1.0 - 3.025) - (bx - 3.025) * 1.5) < 1e-9);
+    assert_int_equal(sslrl_field_defense_border(f, 3.0, 0.0, &bx, &by), SSLRL_EINVAL);
+}
+
+static void test_params_check(void **st)
+{
+    (void)st;
+    sslrl_world_params p = P;
+    sslrl_world *w = NULL;
+    assert_int_equal(sslrl_world_params_check(&p), SSLRL_OK);
+    p.substep = 0.007; /* 50 ms is not a whole number of 7 ms substeps */
+    assert_int_equal(sslrl_world_params_check(&p), SSLRL_EINVAL);
+    assert_int_equal(sslrl_world_create(&p, &w), SSLRL_EINVAL);
+    assert_null(w);
+    p = P;
+    p.ball_mass = NAN;
+    assert_int_equal(sslrl_world_params_check(&p), SSLRL_EINVAL);
+    p = P;
+    p.field.goal_width = 5.0;
+    assert_int_equal(sslrl_world_params_check(&p), SSLRL_EINVAL);
+    assert_int_equal(sslrl_world_params_check(NULL), SSLRL_EINVAL);
+    assert_int_equal(sslrl_world_create(&P, NULL), SSLRL_EINVAL);
+    sslrl_world_destroy(NULL);
+}
+
+static void test_bad_state_and_command(void **st)
+{
+    (void)st;
+    sslrl_state s = base_state();
+    sslrl_world *w = make(&s);
+    s.ball[2] = NAN;
+    assert_int_equal(sslrl_world_set_state(w, &s), SSLRL_EINVAL);
+    s = base_state();
+    s.robot[2] = INFINITY;
+    assert_int_equal(sslrl_world_set_state(w, &s), SSLRL_EINVAL);
+    s = base_state();
+    s.keeper_mode = 3;
+    assert_int_equal(sslrl_world_set_state(w, &s), SSLRL_EINVAL);
+    sslrl_command c = {0, NAN, 0, 0};
+    assert_int_equal(sslrl_world_step(w, &c), SSLRL_EINVAL);
+    assert_int_equal(sslrl_world_step(w, NULL), SSLRL_EINVAL);
+    sslrl_world_destroy(w);
+}
+
+static void test_kick_in_front(void **st)
+{
+    (void)st;
+    const double h = 0.7;
+    sslrl_state s = at_kicker(0.0, 0.0, h);
+    sslrl_world *w = make(&s);
+    sslrl_command kick = {0, 0, 0, 1};
+    assert_int_equal(sslrl_world_step(w, &kick), SSLRL_OK);
+    sslrl_world_get_state(w, &s);
+    double sp = hypot(s.ball[2], s.ball[3]);
+    /* 50 N for 5 ms on 46 g gives 5.435 m/s, less rolling over 50 ms. */
+    double expect = P.kick_force * P.kick_duration / P.ball_mass;
+    assert_true(sp <= P.ball_max_speed);
+    assert_true(sp > expect - P.ball_decel * P.decision_step - 0.01);
+    assert_true(sp < expect + 1e-6);
+    assert_true(fabs(atan2(s.ball[3], s.ball[2]) - h) < 1e-6);
+    assert_int_equal(s.kicked, 1);
+    assert_true(s.touch_time == 0.0);
+    sslrl_world_destroy(w);
+}
+
+static void test_kick_speed_capped(void **st)
+{
+    (void)st;
+    /* A ball already rolling 1.5 m/s along the heading: the kick stops at 6.5. */
+    sslrl_state s = at_kicker(0.0, 0.0, 0.0);
+    s.ball[2] = 1.5;
+    s.robot[0] += 0.0; /* the robot keeps touching for the first substep */
+    sslrl_world *w = make(&s);
+    sslrl_command kick = {0, 0, 0, 1};
+    sslrl_world_step(w, &kick);
+    sslrl_world_get_state(w, &s);
+    double sp = hypot(s.ball[2], s.ball[3]);
+    assert_true(sp <= P.ball_max_speed + 1e-9);
+    assert_true(sp > P.ball_max_speed - 0.1);
+    sslrl_world_destroy(w);
+}
+
+static void test_kick_behind_or_beside_does_nothing(void **st)
+{
+    (void)st;
+    /* Ball touching the back of the robot. */
+    sslrl_state s = at_kicker(0.0, 0.0, 0.0);
+    s.robot[2] = M_PI;
+    sslrl_world *w = make(&s);
+    sslrl_command kick = {0, 0, 0, 1};
+    sslrl_world_step(w, &kick);
+    sslrl_state t;
+    sslrl_world_get_state(w, &t);
+    assert_true(t.ball[0] == s.ball[0] && t.ball[1] == s.ball[1]);
+    assert_true(t.ball[2] == 0 && t.ball[3] == 0);
+    assert_int_equal(t.kicked, 0);
+    /* Ball touching the side of the robot. */
+    s.robot[2] = M_PI / 2;
+    sslrl_world_set_state(w, &s);
+    sslrl_world_step(w, &kick);
+    sslrl_world_get_state(w, &t);
+    assert_true(t.ball[2] == 0 && t.ball[3] == 0);
+    assert_int_equal(t.kicked, 0);
+    /* Ball in front but 5 cm away. */
+    s = at_kicker(0.0, 0.0, 0.0);
+    s.robot[0] -= 0.05;
+    sslrl_world_set_state(w, &s);
+    sslrl_world_step(w, &kick);
+    sslrl_world_get_state(w, &t);
+    assert_true(t.ball[2] == 0 && t.ball[3] == 0);
+    assert_int_equal(t.kicked, 0);
+    sslrl_world_destroy(w);
+}
+
+static void test_rolling_ball_stops(void **st)
+{
+    (void)st;
+    sslrl_state s = base_state();
+    s.ball[0] = -2.0;
+    s.ball[2] = 1.0;
+    s.robot[0] = -2.5;
+    s.robot[1] = 1.5;
+    sslrl_world *w = make(&s);
+    sslrl_command idle = {0, 0, 0, 0};
+    double last = 1.0;
+    int stopped_at = -1;
+    for (int i = 0; i < 60; i++) {
+        sslrl_world_step(w, &idle);
+        sslrl_world_get_state(w, &s);
+        double sp = hypot(s.ball[2], s.ball[3]);
+        assert_true(sp <= last);
+        if (sp == 0 && stopped_at < 0)
+            stopped_at = i;
+        last = sp;
+    }
+    /* v = 1 m/s at 0.5 m/s^2: stops after 2 s (40 steps), 1 m further on. */
+    assert_true(stopped_at >= 38 && stopped_at <= 41);
+    assert_true(fabs(s.ball[0] - (-1.0)) < 0.02);
+    assert_int_equal(s.outcome, SSLRL_OUTCOME_NONE); /* not kicked: not "short" */
+    sslrl_world_destroy(w);
+}
+
+static void test_push_moves_ball(void **st)
+{
+    (void)st;
+    sslrl_state s = at_kicker(0.0, 0.0, 0.0);
+    sslrl_world *w = make(&s);
+    sslrl_command push = {0, 1.0, 0, 0};
+    sslrl_world_step(w, &push);
+    sslrl_world_get_state(w, &s);
+    assert_true(s.ball[2] > 0.9); /* pushed ahead of the robot */
+    assert_true(s.ball[0] > 0.03);
+    assert_true(s.touch_time > 0.0 && s.touch_time < 0.01); /* contact after the 2 mm gap */
+    assert_int_equal(s.kicked, 0);
+    sslrl_world_destroy(w);
+}
+
+static void test_goal_and_wide(void **st)
+{
+    (void)st;
+    double gx = P.field.length / 2;
+    sslrl_state s = base_state();
+    s.ball[0] = gx - 0.5;
+    s.ball[2] = 3.0;
+    sslrl_world *w = make(&s);
+    sslrl_command idle = {0, 0, 0, 0};
+    sslrl_state t = run(w, &idle, 20);
+    assert_int_equal(t.outcome, SSLRL_OUTCOME_GOAL);
+    assert_true(t.ball[0] > gx && t.ball[0] < gx + 0.1);
+    /* Past the post: crosses the goal line 0.5 m from the centre. */
+    s.ball[1] = 0.5;
+    sslrl_world_set_state(w, &s);
+    t = run(w, &idle, 20);
+    assert_int_equal(t.outcome, SSLRL_OUTCOME_WIDE);
+    /* Out over the touch line. */
+    s = base_state();
+    s.ball[1] = P.field.width / 2 - 0.2;
+    s.ball[3] = 2.0;
+    sslrl_world_set_state(w, &s);
+    t = run(w, &idle, 20);
+    assert_int_equal(t.outcome, SSLRL_OUTCOME_OUT);
+    /* A terminal state does not move. */
+    sslrl_state u = run(w, &idle, 1);
+    assert_memory_equal(&t, &u, sizeof t);
+    sslrl_world_destroy(w);
+}
+
+static void test_post_bounces(void **st)
+{
+    (void)st;
+    /* A ball rolling along the goal line's normal straight at a post
+     * bounces back into the field instead of scoring. */
+    double gx = P.field.length / 2, post = P.field.goal_width / 2 + P.field.goal_wall / 2;
+    sslrl_state s = base_state();
+    s.ball[0] = gx - 0.3;
+    s.ball[1] = post;
+    s.ball[2] = 2.0;
+    sslrl_world *w = make(&s);
+    sslrl_command idle = {0, 0, 0, 0};
+    sslrl_state t = run(w, &idle, 6);
+    assert_int_equal(t.outcome, SSLRL_OUTCOME_NONE);
+    assert_true(t.ball[2] < 0);
+    sslrl_world_destroy(w);
+}
+
+static void test_short_kick(void **st)
+{
+    (void)st;
+    sslrl_world_params weak = P;
+    weak.kick_force = 2.0; /* 0.22 m/s: stops after 5 cm */
+    sslrl_world *w = NULL;
+    assert_int_equal(sslrl_world_create(&weak, &w), SSLRL_OK);
+    sslrl_state s = at_kicker(0.0, 0.0, 0.0);
+    sslrl_world_set_state(w, &s);
+    sslrl_command kick = {0, 0, 0, 1}, idle = {0, 0, 0, 0};
+    sslrl_world_step(w, &kick);
+    sslrl_state t = run(w, &idle, 40);
+    assert_int_equal(t.outcome, SSLRL_OUTCOME_SHORT);
+    assert_true(t.ball[2] == 0 && t.ball[3] == 0);
+    sslrl_world_destroy(w);
+}
+
+static void test_robot_failures(void **st)
+{
+    (void)st;
+    double gx = P.field.length / 2;
+    sslrl_state s = base_state();
+    s.robot[0] = gx - 0.85;
+    s.ball[0] = 0.0;
+    sslrl_world *w = make(&s);
+    sslrl_command fwd = {0, 1.0, 0, 0};
+    sslrl_state t = run(w, &fwd, 5);
+    assert_int_equal(t.outcome, SSLRL_OUTCOME_DEFENSE);
+    s = base_state();
+    s.robot[1] = P.field.width / 2 - 0.02;
+    s.robot[2] = M_PI / 2;
+    sslrl_world_set_state(w, &s);
+    t = run(w, &fwd, 5);
+    assert_int_equal(t.outcome, SSLRL_OUTCOME_ROBOT_OUT);
+    s = base_state();
+    s.time = P.episode_limit - 0.1;
+    sslrl_world_set_state(w, &s);
+    sslrl_command idle = {0, 0, 0, 0};
+    t = run(w, &idle, 1);
+    assert_int_equal(t.outcome, SSLRL_OUTCOME_NONE);
+    t = run(w, &idle, 1);
+    assert_int_equal(t.outcome, SSLRL_OUTCOME_TIMEOUT);
+    assert_true(fabs(t.time - P.episode_limit) < 1e-9);
+    sslrl_world_destroy(w);
+}
+
+static void test_robot_motion_closed_form(void **st)
+{
+    (void)st;
+    sslrl_state s = base_state();
+    s.robot[2] = 0.3;
+    sslrl_world *w = make(&s);
+    sslrl_command c = {M_PI / 2, 2.0, M_PI, 0};
+    sslrl_world_step(w, &c);
+    sslrl_state t;
+    sslrl_world_get_state(w, &t);
+    /* Moves 0.1 m along heading + 90 degrees, turns pi * 0.05. */
+    assert_true(fabs(t.robot[0] - (-1.0 + 0.1 * cos(0.3 + M_PI / 2))) < 1e-12);
+    assert_true(fabs(t.robot[1] - 0.1 * sin(0.3 + M_PI / 2)) < 1e-12);
+    assert_true(fabs(t.robot[2] - (0.3 + M_PI * 0.05)) < 1e-12);
+    assert_true(fabs(t.robot_vel[0] - 2.0 * cos(0.3 + M_PI / 2)) < 1e-12);
+    assert_true(t.robot_vel[2] == M_PI);
+    assert_true(fabs(t.time - 0.05) < 1e-12);
+    /* Heading wraps into [-pi, pi). */
+    s.robot[2] = M_PI - 0.01;
+    sslrl_world_set_state(w, &s);
+    sslrl_world_step(w, &c);
+    sslrl_world_get_state(w, &t);
+    assert_true(t.robot[2] < 0 && fabs(t.robot[2] - (M_PI - 0.01 + M_PI * 0.05 - 2 * M_PI)) < 1e-12);
+    sslrl_world_destroy(w);
+}
+
+/* ---- keepers ------------------------------------------------------------ */
+
+static void test_confined_keeper_stays_on_line(void **st)
+{
+    (void)st;
+    double gx = P.field.length / 2, gw = P.field.goal_width / 2;
+    sslrl_experiment e;
+    sslrl_experiment_get(3, &e);
+    sslrl_command cmd;
+    for (uint64_t seed = 0; seed < 40; seed++) {
+        sslrl_state s;
+        assert_int_equal(sslrl_experiment_start(&e, &P, seed, &s), SSLRL_OK);
+        assert_true(s.keeper[0] == gx && fabs(s.keeper[1]) <= gw);
+        /* Put the ball at the kicker, aimed at a random spot of the goal area. */
+        double aim = atan2((double)(seed % 7) * 0.2 - 0.6 - s.ball[1], gx - s.ball[0]);
+        sslrl_state k = at_kicker(s.ball[0], s.ball[1], aim);
+        s.robot[0] = k.robot[0];
+        s.robot[1] = k.robot[1];
+        s.robot[2] = k.robot[2];
+        sslrl_world *w = make(&s);
+        double home = s.keeper[1];
+        /* Waits while nobody touched the ball. */
+        sslrl_command idle = {0, 0, 0, 0};
+        sslrl_world_step(w, &idle);
+        sslrl_world_get_state(w, &s);
+        assert_true(s.keeper[1] == home);
+        sslrl_experiment_action(&e, e.n_actions - 5, &cmd); /* kick, omega 0 */
+        sslrl_world_step(w, &cmd);
+        for (int i = 0; i < 60; i++) {
+            sslrl_world_get_state(w, &s);
+            assert_true(s.keeper[0] == gx);
+            assert_true(fabs(s.keeper[1]) <= gw + 1e-12);
+            assert_true(hypot(s.keeper[2], s.keeper[3]) <= P.keeper_max_speed + 1e-9);
+            if (s.outcome)
+                break;
+            sslrl_world_step(w, &idle);
+        }
+        assert_int_not_equal(s.outcome, SSLRL_OUTCOME_NONE);
+        sslrl_world_destroy(w);
+    }
+}
+
+static void test_smarter_keeper_comes_out(void **st)
+{
+    (void)st;
+    double gx = P.field.length / 2;
+    sslrl_state s = base_state();
+    s.keeper_mode = SSLRL_KEEPER_SMARTER;
+    s.keeper[0] = gx;
+    s.ball[0] = 1.0;
+    s.ball[1] = 1.2;
+    s.robot[0] = 0.0;
+    s.robot[1] = -1.5;
+    sslrl_world *w = make(&s);
+    sslrl_command idle = {0, 0, 0, 0};
+    for (int i = 0; i < 40; i++) {
+        sslrl_world_step(w, &idle);
+        sslrl_world_get_state(w, &s);
+        assert_true(sslrl_field_in_defense(&P.field, s.keeper[0], s.keeper[1]));
+    }
+    double bx, by;
+    sslrl_field_defense_border(&P.field, 1.0, 1.2, &bx, &by);
+    assert_true(hypot(s.keeper[0] - bx, s.keeper[1] - by) < 0.01);
+    assert_true(hypot(s.keeper[2], s.keeper[3]) < 0.05); /* it waits there */
+    sslrl_world_destroy(w);
+}
+
+static void test_smarter_keeper_blocks_slow_shot(void **st)
+{
+    (void)st;
+    sslrl_world_params slow = P;
+    slow.kick_force = 25.0; /* 2.7 m/s */
+    sslrl_world *w = NULL;
+    assert_int_equal(sslrl_world_create(&slow, &w), SSLRL_OK);
+    /* Ball 2 m out, straight at the goal centre; keeper already out. */
+    sslrl_state s = at_kicker(1.0, 0.3, atan2(-0.3, 3.025 - 1.0));
+    s.keeper_mode = SSLRL_KEEPER_SMARTER;
+    sslrl_field_defense_border(&P.field, 1.0, 0.3, &s.keeper[0], &s.keeper[1]);
+    sslrl_world_set_state(w, &s);
+    sslrl_command kick = {0, 0, 0, 1}, idle = {0, 0, 0, 0};
+    sslrl_world_step(w, &kick);
+    sslrl_state t = run(w, &idle, 100);
+    assert_int_equal(t.outcome, SSLRL_OUTCOME_KEEPER);
+    /* The same shot with the keeper in the far corner and no time to react
+     * is a goal: the keeper, not the aim, stopped the first one. */
+    s.keeper_mode = SSLRL_KEEPER_NONE;
+    sslrl_world_set_state(w, &s);
+    sslrl_world_step(w, &kick);
+    t = run(w, &idle, 100);
+    assert_int_equal(t.outcome, SSLRL_OUTCOME_GOAL);
+    sslrl_world_destroy(w);
+}
+
+/* ---- determinism ------------------------------------------------------------ */
+
+/* Plays the scripted baseline for one episode. */
+static sslrl_state scripted(sslrl_world *w, const sslrl_experiment *e, uint64_t seed, int *steps)
+{
+    sslrl_state s;
+    sslrl_experiment_start(e, &P, seed, &s);
+    sslrl_world_set_state(w, &s);
+    int i;
+    for (i = 0; i < 200 && !s.outcome; i++) {
+        sslrl_experiment_step(e, w, sslrl_experiment_scripted_action(e, &P, &s));
+        sslrl_world_get_state(w, &s);
+    }
+    *steps = i;
+    return s;
+}
+
+static void test_same_seed_same_episode(void **st)
+{
+    (void)st;
+    sslrl_experiment e;
+    sslrl_experiment_get(6, &e);
+    sslrl_world *a = make(&(sslrl_state){.touch_time = -1});
+    sslrl_world *b = make(&(sslrl_state){.touch_time = -1});
+    for (uint64_t seed = 100; seed < 105; seed++) {
+        int na, nb;
+        sslrl_state sa = scripted(a, &e, seed, &na);
+        sslrl_state sb = scripted(b, &e, seed, &nb);
+        assert_int_equal(na, nb);
+        assert_memory_equal(&sa, &sb, sizeof sa);
+    }
+    int n1, n2;
+    sslrl_state s1 = scripted(a, &e, 1, &n1), s2 = scripted(a, &e, 2, &n2);
+    assert_true(memcmp(&s1, &s2, sizeof s1) != 0);
+    sslrl_world_destroy(a);
+    sslrl_world_destroy(b);
+}
+
+static void test_save_restore(void **st)
+{
+    (void)st;
+    sslrl_experiment e;
+    sslrl_experiment_get(5, &e);
+    sslrl_state s;
+    sslrl_experiment_start(&e, &P, 7, &s);
+    sslrl_world *w = make(&s);
+    sslrl_command c = {0.3, 1.0, M_PI / 4, 0};
+    for (int i = 0; i < 5; i++)
+        sslrl_world_step(w, &c);
+    sslrl_state saved, after1, after2;
+    sslrl_world_get_state(w, &saved);
+    for (int i = 0; i < 10; i++)
+        sslrl_world_step(w, &c);
+    sslrl_world_get_state(w, &after1);
+    sslrl_world_set_state(w, &saved);
+    for (int i = 0; i < 10; i++)
+        sslrl_world_step(w, &c);
+    sslrl_world_get_state(w, &after2);
+    assert_memory_equal(&after1, &after2, sizeof after1);
+    assert_true(memcmp(&saved, &after1, sizeof saved) != 0);
+}
+
+struct thread_job {
+    uint64_t seed;
+    sslrl_state final;
+    int steps;
+};
+
+static void *thread_main(void *arg)
+{
+    struct thread_job *j = arg;
+    sslrl_experiment e;
+    sslrl_experiment_get(4, &e);
+    sslrl_world *w = NULL;
+    sslrl_world_create(&P, &w);
+    for (int rep = 0; rep < 3; rep++)
+        j->final = scripted(w, &e, j->seed, &j->steps);
+    sslrl_world_destroy(w);
+    sslrl_world_thread_cleanup();
+    return NULL;
+}
+
+static void test_two_threads(void **st)
+{
+    (void)st;
+    struct thread_job jobs[2] = {{.seed = 11}, {.seed = 12}}, solo[2] = {{.seed = 11}, {.seed = 12}};
+    pthread_t th[2];
+    for (int i = 0; i < 2; i++)
+        assert_int_equal(pthread_create(&th[i], NULL, thread_main, &jobs[i]), 0);
+    for (int i = 0; i < 2; i++)
+        pthread_join(th[i], NULL);
+    for (int i = 0; i < 2; i++) {
+        thread_main(&solo[i]);
+        assert_int_equal(jobs[i].steps, solo[i].steps);
+        assert_memory_equal(&jobs[i].final, &solo[i].final, sizeof(sslrl_state));
+    }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_presets),
+        cmocka_unit_test(test_defense_border),
+        cmocka_unit_test(test_params_check),
+        cmocka_unit_test(test_bad_state_and_command),
+        cmocka_unit_test(test_kick_in_front),
+        cmocka_unit_test(test_kick_speed_capped),
+        cmocka_unit_test(test_kick_behind_or_beside_does_nothing),
+        cmocka_unit_test(test_rolling_ball_stops),
+        cmocka_unit_test(test_push_moves_ball),
+        cmocka_unit_test(test_goal_and_wide),
+        cmocka_unit_test(test_post_bounces),
+        cmocka_unit_test(test_short_kick),
+        cmocka_unit_test(test_robot_failures),
+        cmocka_unit_test(test_robot_motion_closed_form),
+        cmocka_unit_test(test_confined_keeper_stays_on_line),
+        cmocka_unit_test(test_smarter_keeper_comes_out),
+        cmocka_unit_test(test_smarter_keeper_blocks_slow_shot),
+        cmocka_unit_test(test_same_seed_same_episode),
+        cmocka_unit_test(test_save_restore),
+        cmocka_unit_test(test_two_threads),
+    };
+    return cmocka_run_group_tests(tests, setup, NULL);
+}
