@@ -240,3 +240,11 @@ int sslrl_experiment_scripted_action(const sslrl_experiment *e, const sslrl_worl
         sp++;
     return (dir * e->n_speeds + sp) * SSLRL_N_OMEGAS + om;
 }
+
+void sslrl_experiment_normalisation(const sslrl_experiment *e, double *offset, double *scale)
+{
+    for (int i = 0; i < e->n_features; i++) {
+        offset[i] = i == 0 ? 1.0 : 0.0;
+        scale[i] = i == 0 ? 1.0 : i < 3 ? 1.0 / M_PI : 1.0 / 1.5;
+    }
+}

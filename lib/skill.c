@@ -199,3 +199,29 @@ int sslrl_skill_rollout(sslrl_skill *k, const sslrl_state *s, int a, sslrl_state
         sslrl_world_get_state(k->w, next);
     return rc;
 }
+
+int sslrl_skill_play(sslrl_skill *k, uint64_t seed, double epsilon, sslrl_rng *rng,
+                     sslrl_step_fn on_step, void *user, sslrl_state *final, int *steps)
+{
+    if (!k || !final || !steps || !(epsilon >= 0 && epsilon <= 1) || (epsilon > 0 && !rng))
+        return SSLRL_EINVAL;
+    sslrl_state s;
+    int rc = sslrl_experiment_start(&k->e, &k->p, seed, &s);
+    int n = 0;
+    while (rc == SSLRL_OK && s.outcome == SSLRL_OUTCOME_NONE) {
+        sslrl_decision d;
+        rc = sslrl_skill_decide(k, &s, &d);
+        if (rc != SSLRL_OK)
+            break;
+        int a = d.action;
+        if (epsilon > 0 && sslrl_rng_uniform(rng) < epsilon)
+            a = (int)sslrl_rng_below(rng, (uint32_t)k->e.n_actions);
+        if (on_step)
+            on_step(user, &s, &d, a);
+        s = k->next[a];
+        n++;
+    }
+    *final = s;
+    *steps = n;
+    return rc;
+}

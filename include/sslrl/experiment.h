@@ -104,6 +104,11 @@ int sslrl_outcome_is_failure(sslrl_outcome o);
  * SSLRL_EINVAL. */
 int sslrl_experiment_step(const sslrl_experiment *e, sslrl_world *w, int a);
 
+/* The input normalisation the trainer gives a new net for experiment e:
+ * D - 1 m, alpha / pi, beta / pi, velocities / 1.5 m/s. Writes
+ * e->n_features offsets and scales (x_n = (x - offset) * scale). */
+void sslrl_experiment_normalisation(const sslrl_experiment *e, double *offset, double *scale);
+
 /* A hand-written baseline policy: go to the spot behind the ball on the
  * ball-target line (around the ball when on the wrong side), turn to the
  * target, kick when the ball is at the kicker and the heading is within

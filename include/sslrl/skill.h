@@ -24,6 +24,7 @@
 
 #include "sslrl/experiment.h"
 #include "sslrl/mlp.h"
+#include "sslrl/rng.h"
 #include "sslrl/world.h"
 
 #ifdef __cplusplus
@@ -67,6 +68,19 @@ const double *sslrl_skill_q(const sslrl_skill *k);
 /* The reference path: the next state of action a from s by a plain
  * per-action experiment step. Returns SSLRL_OK or SSLRL_EINVAL. */
 int sslrl_skill_rollout(sslrl_skill *k, const sslrl_state *s, int a, sslrl_state *next);
+
+/* Called by sslrl_skill_play() after each decision from state s, with the
+ * decision and the action actually taken (differs under exploration). */
+typedef void (*sslrl_step_fn)(void *user, const sslrl_state *s, const sslrl_decision *d, int action);
+
+/* Plays one episode of the skill's experiment from the start of `seed`:
+ * each step decides, takes the best action (or, with probability epsilon,
+ * a uniformly random one drawn from rng) and moves to its next state, until
+ * a terminal state. on_step may be NULL; rng may be NULL when epsilon is 0.
+ * Writes the terminal state to *final and the number of decisions to
+ * *steps. Returns SSLRL_OK or SSLRL_EINVAL. */
+int sslrl_skill_play(sslrl_skill *k, uint64_t seed, double epsilon, sslrl_rng *rng,
+                     sslrl_step_fn on_step, void *user, sslrl_state *final, int *steps);
 
 #ifdef __cplusplus
 }

@@ -1,0 +1,293 @@
+/* sslrl-train: TD value iteration with state-value functions and an MLP
+ * (the paper's Algorithm 5) for one of the six experiments. */
+#include <getopt.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "sslrl/error.h"
+#include "sslrl/skill.h"
+#include "sslrl/weights.h"
+#include "tool_common.h"
+
+static void usage(FILE *f)
+{
+    fprintf(f,
+            "usage: sslrl-train -e N [options]\n"
+            "Trains the value function of experiment N (1-6) with Algorithm 5 and writes a\n"
+            "weights file. The same arguments always give the same file, bit for bit.\n"
+            "  -e, --experiment N   experiment 1-6 (required)\n"
+            "  -n, --episodes N     training episodes (default 100)\n"
+            "  -s, --seed S         seed of the net, the episodes and the exploration (default 1)\n"
+            "      --hidden A,B     hidden layer sizes (default 32,32)\n"
+            "      --gamma G        discount (default 0.98)\n"
+            "      --epsilon E      exploration rate of the first episode (default 0.1)\n"
+            "      --epsilon-min E  exploration rate of the last episode (default 0.01)\n"
+            "      --lr R           Adam step size (default 0.003)\n"
+            "      --epochs K       full-batch Adam steps after each episode (default 200)\n"
+            "      --replay M       also train on the last M examples of earlier episodes\n"
+            "                       (default 0: only the episode just played, as the paper)\n"
+            "      --tests T        greedy test episodes after each training episode for the\n"
+            "                       learning curve (default 5, the paper's)\n"
+            "      --init-value V   the untrained net's output (optimistic start; default 0.05,\n"
+            "                       0 keeps the random initialisation)\n"
+            "      --curve FILE     write the learning curve as CSV\n"
+            "      --field NAME     paper | divb | diva (default paper)\n"
+            "  -o, --out FILE       weights file (default weights/expN.sslrlw)\n"
+            "  -q, --quiet          no per-episode progress\n");
+}
+
+typedef struct {
+    int nf;
+    int n, cap;
+    double *X, *t;
+    const sslrl_experiment *e;
+    const sslrl_world_params *p;
+} dataset;
+
+static int ds_push(dataset *d, const double *x, double t)
+{
+    if (d->n == d->cap) {
+        int cap = d->cap ? 2 * d->cap : 1024;
+        double *X = realloc(d->X, sizeof(double) * (size_t)cap * (size_t)d->nf);
+        double *T = X ? realloc(d->t, sizeof(double) * (size_t)cap) : NULL;
+        if (!X || !T) {
+            d->X = X ? X : d->X;
+            return -1;
+        }
+        d->X = X;
+        d->t = T;
+        d->cap = cap;
+    }
+    memcpy(&d->X[(size_t)d->n * (size_t)d->nf], x, sizeof(double) * (size_t)d->nf);
+    d->t[d->n++] = t;
+    return 0;
+}
+
+/* Keeps only the last m examples. */
+static void ds_keep_last(dataset *d, int m)
+{
+    if (d->n <= m)
+        return;
+    int drop = d->n - m;
+    memmove(d->X, &d->X[(size_t)drop * (size_t)d->nf], sizeof(double) * (size_t)m * (size_t)d->nf);
+    memmove(d->t, &d->t[drop], sizeof(double) * (size_t)m);
+    d->n = m;
+}
+
+static void collect(void *user, const sslrl_state *s, const sslrl_decision *dec, int action)
+{
+    (void)action;
+    dataset *d = user;
+    double x[SSLRL_MAX_FEATURES];
+    sslrl_experiment_features(d->e, d->p, s, x);
+    if (ds_push(d, x, dec->value) != 0) {
+        fprintf(stderr, "sslrl-train: out of memory\n");
+        exit(1);
+    }
+}
+
+static int parse_hidden(const char *arg, int *sizes, int *n)
+{
+    const char *p = arg;
+    *n = 0;
+    while (p && *p) {
+        char *end;
+        long v = strtol(p, &end, 10);
+        if (end == p || v < 1 || v > SSLRL_MLP_MAX_WIDTH || *n >= SSLRL_MLP_MAX_LAYERS - 2)
+            return -1;
+        sizes[(*n)++] = (int)v;
+        p = *end == ',' ? end + 1 : end;
+        if (*end && *end != ',')
+            return -1;
+    }
+    return *n > 0 ? 0 : -1;
+}
+
+int main(int argc, char **argv)
+{
+    long exp_id = 0, episodes = 100, epochs = 200, replay = 0, tests = 5;
+    uint64_t seed = 1;
+    double gamma = 0.98, eps0 = 0.1, eps1 = 0.01, lr = 0.003, init_value = 0.05;
+    int hidden[SSLRL_MLP_MAX_LAYERS], n_hidden = 2;
+    hidden[0] = hidden[1] = 32;
+    const char *curve_path = NULL, *out_path = NULL, *field_name = "paper";
+    int quiet = 0;
+    enum { O_HIDDEN = 256, O_GAMMA, O_EPS, O_EPSMIN, O_LR, O_EPOCHS, O_REPLAY, O_TESTS, O_CURVE, O_FIELD, O_INIT };
+    static const struct option longopts[] = {
+        {"experiment", required_argument, 0, 'e'}, {"episodes", required_argument, 0, 'n'},
+        {"seed", required_argument, 0, 's'},       {"hidden", required_argument, 0, O_HIDDEN},
+        {"gamma", required_argument, 0, O_GAMMA},  {"epsilon", required_argument, 0, O_EPS},
+        {"epsilon-min", required_argument, 0, O_EPSMIN}, {"lr", required_argument, 0, O_LR},
+        {"epochs", required_argument, 0, O_EPOCHS}, {"replay", required_argument, 0, O_REPLAY},
+        {"tests", required_argument, 0, O_TESTS},  {"curve", required_argument, 0, O_CURVE},
+        {"field", required_argument, 0, O_FIELD},  {"init-value", required_argument, 0, O_INIT},  {"out", required_argument, 0, 'o'},
+        {"quiet", no_argument, 0, 'q'},            {"help", no_argument, 0, 'h'},
+        {0, 0, 0, 0}};
+    int c, bad = 0;
+    while ((c = getopt_long(argc, argv, "e:n:s:o:qh", longopts, NULL)) != -1) {
+        switch (c) {
+        case 'e': bad |= tool_int("--experiment", optarg, 1, 6, &exp_id); break;
+        case 'n': bad |= tool_int("--episodes", optarg, 1, 1000000, &episodes); break;
+        case 's': bad |= tool_u64("--seed", optarg, &seed); break;
+        case O_HIDDEN:
+            if (parse_hidden(optarg, hidden, &n_hidden)) {
+                fprintf(stderr, "--hidden: expected sizes like 32,32 (1-%d each, at most %d layers)\n",
+                        SSLRL_MLP_MAX_WIDTH, SSLRL_MLP_MAX_LAYERS - 2);
+                bad = 1;
+            }
+            break;
+        case O_GAMMA: bad |= tool_double("--gamma", optarg, 1e-6, 1.0, &gamma); break;
+        case O_EPS: bad |= tool_double("--epsilon", optarg, 0.0, 1.0, &eps0); break;
+        case O_EPSMIN: bad |= tool_double("--epsilon-min", optarg, 0.0, 1.0, &eps1); break;
+        case O_LR: bad |= tool_double("--lr", optarg, 1e-9, 10.0, &lr); break;
+        case O_EPOCHS: bad |= tool_int("--epochs", optarg, 0, 1000000, &epochs); break;
+        case O_REPLAY: bad |= tool_int("--replay", optarg, 0, 100000000, &replay); break;
+        case O_TESTS: bad |= tool_int("--tests", optarg, 0, 1000, &tests); break;
+        case O_CURVE: curve_path = optarg; break;
+        case O_FIELD: field_name = optarg; break;
+        case O_INIT: bad |= tool_double("--init-value", optarg, 0.0, 0.999, &init_value); break;
+        case 'o': out_path = optarg; break;
+        case 'q': quiet = 1; break;
+        case 'h': usage(stdout); return 0;
+        default: bad = 1;
+        }
+    }
+    if (bad || optind != argc || exp_id == 0) {
+        if (!bad && exp_id == 0)
+            fprintf(stderr, "sslrl-train: --experiment is required\n");
+        usage(stderr);
+        return 2;
+    }
+    sslrl_field_preset preset;
+    if (sslrl_field_preset_parse(field_name, &preset) != SSLRL_OK) {
+        fprintf(stderr, "--field: unknown field '%s' (paper, divb, diva)\n", field_name);
+        return 2;
+    }
+    char default_out[64];
+    if (!out_path) {
+        snprintf(default_out, sizeof default_out, "weights/exp%ld.sslrlw", exp_id);
+        out_path = default_out;
+    }
+
+    sslrl_world_params p;
+    sslrl_world_params_default(&p, preset);
+    sslrl_experiment e;
+    sslrl_experiment_get((int)exp_id, &e);
+    int sizes[SSLRL_MLP_MAX_LAYERS], n_sizes = 0;
+    sizes[n_sizes++] = e.n_features;
+    for (int i = 0; i < n_hidden; i++)
+        sizes[n_sizes++] = hidden[i];
+    sizes[n_sizes++] = 1;
+    sslrl_mlp *net = NULL;
+    sslrl_skill *k = NULL;
+    int rc = sslrl_mlp_create(n_sizes, sizes, 1, seed, &net);
+    if (rc == SSLRL_OK) {
+        double off[SSLRL_MAX_FEATURES], sc[SSLRL_MAX_FEATURES];
+        sslrl_experiment_normalisation(&e, off, sc);
+        rc = sslrl_mlp_set_normalisation(net, off, sc);
+    }
+    if (rc == SSLRL_OK && init_value > 0) /* the output bias: V starts near init_value */
+        sslrl_mlp_params(net)[sslrl_mlp_n_params(net) - 1] = log(init_value / (1 - init_value));
+    if (rc == SSLRL_OK)
+        rc = sslrl_skill_create(&e, &p, net, gamma, &k);
+    sslrl_mlp_destroy(net);
+    if (rc != SSLRL_OK) {
+        fprintf(stderr, "sslrl-train: cannot set up: %s\n", sslrl_strerror(rc));
+        return 1;
+    }
+    net = sslrl_skill_mlp(k);
+    FILE *curve = NULL;
+    if (curve_path) {
+        curve = fopen(curve_path, "w");
+        if (!curve) {
+            fprintf(stderr, "sslrl-train: cannot write %s: %s\n", curve_path, strerror(errno));
+            return 1;
+        }
+        fprintf(curve, "episode,steps,outcome,cost,loss,test_goals,tests,running_rate,epsilon,elapsed_s\n");
+    }
+    sslrl_mlp_train_opts opts;
+    sslrl_mlp_train_opts_default(&opts);
+    opts.epochs = (int)epochs;
+    opts.lr = lr;
+    sslrl_rng rng;
+    sslrl_rng_seed(&rng, seed ^ 0x5EED5EEDull);
+    dataset ds = {.nf = e.n_features, .e = &e, .p = &p};
+    enum { WINDOW = 100 };
+    unsigned char window[WINDOW];
+    int win_n = 0, win_pos = 0, win_goals = 0;
+    double t0 = tool_now();
+    if (!quiet)
+        fprintf(stderr, "sslrl-train: experiment %ld, %ld episodes, seed %llu, %d actions\n", exp_id,
+                episodes, (unsigned long long)seed, e.n_actions);
+    for (long ep = 0; ep < episodes; ep++) {
+        double eps = episodes > 1 ? eps0 + (eps1 - eps0) * (double)ep / (double)(episodes - 1) : eps0;
+        if (replay == 0)
+            ds.n = 0;
+        sslrl_state fin;
+        int steps;
+        rc = sslrl_skill_play(k, tool_train_seed(seed, (uint64_t)ep), eps, &rng, collect, &ds, &fin, &steps);
+        if (rc != SSLRL_OK) {
+            fprintf(stderr, "sslrl-train: episode %ld failed: %s\n", ep + 1, sslrl_strerror(rc));
+            return 1;
+        }
+        double loss = 0;
+        if (ds.n > 0 && epochs > 0 && (rc = sslrl_mlp_train(net, ds.X, ds.t, ds.n, &opts, &loss)) != SSLRL_OK) {
+            fprintf(stderr, "sslrl-train: training failed: %s\n", sslrl_strerror(rc));
+            return 1;
+        }
+        if (replay > 0)
+            ds_keep_last(&ds, (int)replay);
+        int goals = 0;
+        for (long i = 0; i < tests; i++) {
+            sslrl_state tf;
+            int ts;
+            sslrl_skill_play(k, TOOL_CURVE_SEED_BASE + (uint64_t)(ep * tests + i), 0, NULL, NULL, NULL, &tf, &ts);
+            int g = tf.outcome == SSLRL_OUTCOME_GOAL;
+            goals += g;
+            if (win_n == WINDOW)
+                win_goals -= window[win_pos];
+            else
+                win_n++;
+            window[win_pos] = (unsigned char)g;
+            win_goals += g;
+            win_pos = (win_pos + 1) % WINDOW;
+        }
+        double rate = win_n ? (double)win_goals / win_n : 0;
+        double cost = 0.01 * (steps - 1) + sslrl_experiment_cost((sslrl_outcome)fin.outcome);
+        double el = tool_now() - t0;
+        if (!quiet)
+            fprintf(stderr, "ep %4ld/%ld  steps %3d  %-9s  cost %.2f  loss %.2e  tests %d/%ld  running %5.1f%%  eps %.3f  %6.1f s\n",
+                    ep + 1, episodes, steps, sslrl_outcome_name((sslrl_outcome)fin.outcome), cost, loss,
+                    goals, tests, 100 * rate, eps, el);
+        if (curve)
+            fprintf(curve, "%ld,%d,%s,%.4f,%.6e,%d,%ld,%.4f,%.4f,%.2f\n", ep + 1, steps,
+                    sslrl_outcome_name((sslrl_outcome)fin.outcome), cost, loss, goals, tests, rate, eps, el);
+    }
+    if (curve && fclose(curve) != 0) {
+        fprintf(stderr, "sslrl-train: cannot write %s\n", curve_path);
+        return 1;
+    }
+    sslrl_weights_meta meta;
+    memset(&meta, 0, sizeof meta);
+    meta.experiment = (int)exp_id;
+    meta.world = p;
+    meta.train.seed = seed;
+    meta.train.episodes = (int)episodes;
+    meta.train.epochs = (int)epochs;
+    meta.train.gamma = gamma;
+    meta.train.epsilon = eps0;
+    meta.train.epsilon_min = eps1;
+    meta.train.lr = lr;
+    meta.train.replay = (int)replay;
+    rc = sslrl_weights_save(out_path, net, &meta);
+    if (rc != SSLRL_OK) {
+        fprintf(stderr, "sslrl-train: cannot write %s: %s\n", out_path, sslrl_strerror(rc));
+        return 1;
+    }
+    fprintf(stderr, "sslrl-train: wrote %s after %ld episodes in %.1f s\n", out_path, episodes, tool_now() - t0);
+    free(ds.X);
+    free(ds.t);
+    sslrl_skill_destroy(k);
+    return 0;
+}
