@@ -29,7 +29,8 @@ int sslrl_experiment_get(int id, sslrl_experiment *e)
     for (int i = 0; i < SSLRL_N_OMEGAS; i++)
         e->omegas[i] = frac[i] * top;
     e->n_actions = e->n_dirs * e->n_speeds * SSLRL_N_OMEGAS + SSLRL_N_OMEGAS;
-    e->n_features = e->moving_ball ? 7 : 3;
+    e->n_vars = e->moving_ball ? 7 : 3;
+    e->n_features = e->n_vars + 2;
     return SSLRL_OK;
 }
 
@@ -146,8 +147,8 @@ void sslrl_experiment_target(const sslrl_experiment *e, const sslrl_world_params
     target[1] = b[1] + (gx - b[0]) * tan(mid);
 }
 
-void sslrl_experiment_features(const sslrl_experiment *e, const sslrl_world_params *p,
-                               const sslrl_state *s, double *x)
+void sslrl_experiment_state_vars(const sslrl_experiment *e, const sslrl_world_params *p,
+                                 const sslrl_state *s, double *x)
 {
     double t[2];
     sslrl_experiment_target(e, p, s, t);
@@ -164,6 +165,20 @@ void sslrl_experiment_features(const sslrl_experiment *e, const sslrl_world_para
     x[4] = -b[2] * sn + b[3] * c;
     x[5] = s->robot_vel[0] * c + s->robot_vel[1] * sn;
     x[6] = -s->robot_vel[0] * sn + s->robot_vel[1] * c;
+}
+
+void sslrl_experiment_features(const sslrl_experiment *e, const sslrl_world_params *p,
+                               const sslrl_state *s, double *x)
+{
+    double v[SSLRL_MAX_VARS];
+    sslrl_experiment_state_vars(e, p, s, v);
+    x[0] = v[0];
+    x[1] = cos(v[1]);
+    x[2] = sin(v[1]);
+    x[3] = cos(v[2]);
+    x[4] = sin(v[2]);
+    for (int i = 3; i < e->n_vars; i++)
+        x[i + 2] = v[i];
 }
 
 int sslrl__experiment_step(const sslrl_experiment *e, sslrl_world *w, int a, int *n_first,
@@ -245,6 +260,6 @@ void sslrl_experiment_normalisation(const sslrl_experiment *e, double *offset, d
 {
     for (int i = 0; i < e->n_features; i++) {
         offset[i] = i == 0 ? 1.0 : 0.0;
-        scale[i] = i == 0 ? 1.0 : i < 3 ? 1.0 / M_PI : 1.0 / 1.5;
+        scale[i] = i < 5 ? 1.0 : 1.0 / 1.5;
     }
 }

@@ -39,7 +39,8 @@ static void test_action_counts_and_values(void **st)
         sslrl_experiment e;
         assert_int_equal(sslrl_experiment_get(id, &e), SSLRL_OK);
         assert_int_equal(e.n_actions, counts[id]);
-        assert_int_equal(e.n_features, (id == 2 || id == 5 || id == 6) ? 7 : 3);
+        assert_int_equal(e.n_vars, (id == 2 || id == 5 || id == 6) ? 7 : 3);
+        assert_int_equal(e.n_features, e.n_vars + 2);
         const double *om = id <= 2 ? om12 : om36;
         const double sp[3] = {0.5, 1.0, 2.0};
         int ns = id == 1 ? 2 : 3, nd = id <= 2 ? 36 : 72;
@@ -104,13 +105,13 @@ static void test_features_hand_computed(void **st)
     sslrl_state s = st0();
     s.ball[0] = 1.0;
     s.robot[0] = 0.0;
-    sslrl_experiment_features(&e, &P, &s, x);
+    sslrl_experiment_state_vars(&e, &P, &s, x);
     assert_true(fabs(x[0] - 1.0) < 1e-12 && fabs(x[1]) < 1e-12 && fabs(x[2]) < 1e-12);
     /* Robot 1 m to the right of the ball, facing it (heading +90 deg). */
     s.robot[0] = 1.0;
     s.robot[1] = -1.0;
     s.robot[2] = M_PI / 2;
-    sslrl_experiment_features(&e, &P, &s, x);
+    sslrl_experiment_state_vars(&e, &P, &s, x);
     assert_true(fabs(x[0] - 1.0) < 1e-12);
     assert_true(fabs(x[1] - M_PI / 2) < 1e-12);
     assert_true(fabs(x[2] - M_PI / 2) < 1e-12);
@@ -120,7 +121,7 @@ static void test_features_hand_computed(void **st)
     s.robot[0] = s.ball[0] - 0.5;
     s.robot[1] = s.ball[1];
     s.robot[2] = 170 * M_PI / 180;
-    sslrl_experiment_features(&e, &P, &s, x);
+    sslrl_experiment_state_vars(&e, &P, &s, x);
     assert_true(fabs(x[0] - 0.5) < 1e-12);
     assert_true(fabs(x[1] - (-145 * M_PI / 180)) < 1e-12);
     assert_true(fabs(x[2] - (45 * M_PI / 180)) < 1e-12);
@@ -128,7 +129,7 @@ static void test_features_hand_computed(void **st)
     s = st0();
     s.ball[0] = 0.0;
     s.robot[0] = 0.5;
-    sslrl_experiment_features(&e, &P, &s, x);
+    sslrl_experiment_state_vars(&e, &P, &s, x);
     assert_true(fabs(x[2] + M_PI) < 1e-12);
     /* Moving ball: velocities in the ball-target frame. */
     sslrl_experiment_get(2, &e);
@@ -140,9 +141,16 @@ static void test_features_hand_computed(void **st)
     s.robot[1] = -1.0;
     s.robot_vel[1] = 2.0;
     s.ball[0] = gx - 1e-9;
-    sslrl_experiment_features(&e, &P, &s, x);
+    sslrl_experiment_state_vars(&e, &P, &s, x);
     assert_true(fabs(x[3]) < 1e-6 && fabs(x[4] + 1.0) < 1e-6);
     assert_true(fabs(x[5] - 2.0) < 1e-6 && fabs(x[6]) < 1e-6);
+    /* The net's inputs: angles as cosine and sine, velocities as they are. */
+    double in[9];
+    sslrl_experiment_features(&e, &P, &s, in);
+    assert_true(in[0] == x[0]);
+    assert_true(fabs(in[1] - cos(x[1])) < 1e-15 && fabs(in[2] - sin(x[1])) < 1e-15);
+    assert_true(fabs(in[3] - cos(x[2])) < 1e-15 && fabs(in[4] - sin(x[2])) < 1e-15);
+    assert_true(in[5] == x[3] && in[6] == x[4] && in[7] == x[5] && in[8] == x[6]);
 }
 
 static void test_target_rule(void **st)

@@ -134,7 +134,7 @@ static void test_q_and_argmin(void **st)
             if (nx[a].outcome) {
                 expect = sslrl_experiment_cost((sslrl_outcome)nx[a].outcome);
             } else {
-                double x[7], v;
+                double x[9], v;
                 sslrl_experiment_features(e, &P, &nx[a], x);
                 sslrl_mlp_forward(sslrl_skill_mlp(k), x, &v);
                 expect = 0.01 + 0.98 * v;

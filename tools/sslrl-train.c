@@ -31,6 +31,10 @@ static void usage(FILE *f)
             "                       learning curve (default 5, the paper's)\n"
             "      --init-value V   the untrained net's output (optimistic start; default 0.05,\n"
             "                       0 keeps the random initialisation)\n"
+            "      --guide G        probability that an exploratory step follows the scripted\n"
+            "                       baseline, falling linearly to 0 over --guide-episodes\n"
+            "                       (default 0: plain epsilon-greedy, as the paper)\n"
+            "      --guide-episodes N  episodes over which the guide fades (default 0)\n"
             "      --curve FILE     write the learning curve as CSV\n"
             "      --field NAME     paper | divb | diva (default paper)\n"
             "  -o, --out FILE       weights file (default weights/expN.sslrlw)\n"
@@ -75,16 +79,34 @@ static void ds_keep_last(dataset *d, int m)
     d->n = m;
 }
 
-static void collect(void *user, const sslrl_state *s, const sslrl_decision *dec, int action)
+/* One training episode of Algorithm 5: at every step the lookahead gives
+ * v = min_a q_a, (s, v) joins the training set, and the agent takes the
+ * best action, or with probability eps a random one, or with probability
+ * guide the scripted baseline's. */
+static int train_episode(sslrl_skill *k, dataset *d, uint64_t seed, double eps, double guide,
+                         sslrl_rng *rng, sslrl_state *s, int *steps)
 {
-    (void)action;
-    dataset *d = user;
-    double x[SSLRL_MAX_FEATURES];
-    sslrl_experiment_features(d->e, d->p, s, x);
-    if (ds_push(d, x, dec->value) != 0) {
-        fprintf(stderr, "sslrl-train: out of memory\n");
-        exit(1);
+    const sslrl_experiment *e = d->e;
+    int rc = sslrl_experiment_start(e, d->p, seed, s);
+    *steps = 0;
+    while (rc == SSLRL_OK && s->outcome == SSLRL_OUTCOME_NONE) {
+        sslrl_decision dec;
+        if ((rc = sslrl_skill_decide(k, s, &dec)) != SSLRL_OK)
+            break;
+        double x[SSLRL_MAX_FEATURES];
+        sslrl_experiment_features(e, d->p, s, x);
+        if (ds_push(d, x, dec.value) != 0)
+            return SSLRL_ENOMEM;
+        int a = dec.action;
+        double u = sslrl_rng_uniform(rng);
+        if (u < eps)
+            a = (int)sslrl_rng_below(rng, (uint32_t)e->n_actions);
+        else if (u < eps + guide)
+            a = sslrl_experiment_scripted_action(e, d->p, s);
+        *s = sslrl_skill_next_states(k)[a];
+        ++*steps;
     }
+    return rc;
 }
 
 static int parse_hidden(const char *arg, int *sizes, int *n)
@@ -108,12 +130,13 @@ int main(int argc, char **argv)
 {
     long exp_id = 0, episodes = 100, epochs = 200, replay = 0, tests = 5;
     uint64_t seed = 1;
-    double gamma = 0.98, eps0 = 0.1, eps1 = 0.01, lr = 0.003, init_value = 0.05;
+    double gamma = 0.98, eps0 = 0.1, eps1 = 0.01, lr = 0.003, init_value = 0.05, guide0 = 0;
+    long guide_episodes = 0;
     int hidden[SSLRL_MLP_MAX_LAYERS], n_hidden = 2;
     hidden[0] = hidden[1] = 32;
     const char *curve_path = NULL, *out_path = NULL, *field_name = "paper";
     int quiet = 0;
-    enum { O_HIDDEN = 256, O_GAMMA, O_EPS, O_EPSMIN, O_LR, O_EPOCHS, O_REPLAY, O_TESTS, O_CURVE, O_FIELD, O_INIT };
+    enum { O_HIDDEN = 256, O_GAMMA, O_EPS, O_EPSMIN, O_LR, O_EPOCHS, O_REPLAY, O_TESTS, O_CURVE, O_FIELD, O_INIT, O_GUIDE, O_GUIDE_EPS };
     static const struct option longopts[] = {
         {"experiment", required_argument, 0, 'e'}, {"episodes", required_argument, 0, 'n'},
         {"seed", required_argument, 0, 's'},       {"hidden", required_argument, 0, O_HIDDEN},
@@ -121,7 +144,8 @@ int main(int argc, char **argv)
         {"epsilon-min", required_argument, 0, O_EPSMIN}, {"lr", required_argument, 0, O_LR},
         {"epochs", required_argument, 0, O_EPOCHS}, {"replay", required_argument, 0, O_REPLAY},
         {"tests", required_argument, 0, O_TESTS},  {"curve", required_argument, 0, O_CURVE},
-        {"field", required_argument, 0, O_FIELD},  {"init-value", required_argument, 0, O_INIT},  {"out", required_argument, 0, 'o'},
+        {"field", required_argument, 0, O_FIELD},  {"init-value", required_argument, 0, O_INIT},
+        {"guide", required_argument, 0, O_GUIDE},  {"guide-episodes", required_argument, 0, O_GUIDE_EPS},  {"out", required_argument, 0, 'o'},
         {"quiet", no_argument, 0, 'q'},            {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0}};
     int c, bad = 0;
@@ -146,6 +170,8 @@ int main(int argc, char **argv)
         case O_TESTS: bad |= tool_int("--tests", optarg, 0, 1000, &tests); break;
         case O_CURVE: curve_path = optarg; break;
         case O_FIELD: field_name = optarg; break;
+        case O_GUIDE: bad |= tool_double("--guide", optarg, 0.0, 1.0, &guide0); break;
+        case O_GUIDE_EPS: bad |= tool_int("--guide-episodes", optarg, 0, 1000000, &guide_episodes); break;
         case O_INIT: bad |= tool_double("--init-value", optarg, 0.0, 0.999, &init_value); break;
         case 'o': out_path = optarg; break;
         case 'q': quiet = 1; break;
@@ -226,7 +252,9 @@ int main(int argc, char **argv)
             ds.n = 0;
         sslrl_state fin;
         int steps;
-        rc = sslrl_skill_play(k, tool_train_seed(seed, (uint64_t)ep), eps, &rng, collect, &ds, &fin, &steps);
+        double guide = guide_episodes > 0 && ep < guide_episodes
+                           ? guide0 * (1.0 - (double)ep / (double)guide_episodes) : 0.0;
+        rc = train_episode(k, &ds, tool_train_seed(seed, (uint64_t)ep), eps, guide, &rng, &fin, &steps);
         if (rc != SSLRL_OK) {
             fprintf(stderr, "sslrl-train: episode %ld failed: %s\n", ep + 1, sslrl_strerror(rc));
             return 1;

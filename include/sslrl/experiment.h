@@ -44,7 +44,8 @@ extern "C" {
 #define SSLRL_EXPERIMENT_MIN 1
 #define SSLRL_EXPERIMENT_MAX 6
 #define SSLRL_MAX_ACTIONS 1953
-#define SSLRL_MAX_FEATURES 7
+#define SSLRL_MAX_VARS 7
+#define SSLRL_MAX_FEATURES 9
 #define SSLRL_N_OMEGAS 9
 
 /* Episode seeds: training uses seeds below SSLRL_TEST_SEED_BASE, every
@@ -59,7 +60,8 @@ typedef struct sslrl_experiment {
     int n_dirs;           /* 36 or 72 */
     int n_speeds;         /* 2 or 3 */
     int n_actions;        /* n_dirs * n_speeds * 9 + 9 */
-    int n_features;       /* 3 or 7 */
+    int n_vars;           /* state variables: 3 or 7 */
+    int n_features;       /* net inputs: 5 or 9 (angles as cos, sin) */
     double speeds[3];
     double omegas[SSLRL_N_OMEGAS];
 } sslrl_experiment;
@@ -86,8 +88,15 @@ int sslrl_experiment_start(const sslrl_experiment *e, const sslrl_world_params *
 void sslrl_experiment_target(const sslrl_experiment *e, const sslrl_world_params *p,
                              const sslrl_state *s, double target[2]);
 
-/* The raw state variables (D, alpha, beta[, vbx, vby, vx, vy]); writes
- * e->n_features doubles. */
+/* The state variables (D, alpha, beta[, vbx, vby, vx, vy]); writes
+ * e->n_vars doubles. */
+void sslrl_experiment_state_vars(const sslrl_experiment *e, const sslrl_world_params *p,
+                                 const sslrl_state *s, double *x);
+
+/* The net's inputs: the state variables with each angle given as its
+ * cosine and sine, so that the value function is continuous where an angle
+ * wraps at +-pi: (D, cos alpha, sin alpha, cos beta, sin beta[, vbx, vby,
+ * vx, vy]); writes e->n_features doubles. */
 void sslrl_experiment_features(const sslrl_experiment *e, const sslrl_world_params *p,
                                const sslrl_state *s, double *x);
 
@@ -105,7 +114,7 @@ int sslrl_outcome_is_failure(sslrl_outcome o);
 int sslrl_experiment_step(const sslrl_experiment *e, sslrl_world *w, int a);
 
 /* The input normalisation the trainer gives a new net for experiment e:
- * D - 1 m, alpha / pi, beta / pi, velocities / 1.5 m/s. Writes
+ * D - 1 m, cosines and sines as they are, velocities / 1.5 m/s. Writes
  * e->n_features offsets and scales (x_n = (x - offset) * scale). */
 void sslrl_experiment_normalisation(const sslrl_experiment *e, double *offset, double *scale);
 
