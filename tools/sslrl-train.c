@@ -1,6 +1,7 @@
 /* sslrl-train: TD value iteration with state-value functions and an MLP
  * (the paper's Algorithm 5) for one of the six experiments. */
 #include <getopt.h>
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -25,6 +26,7 @@ static void usage(FILE *f)
             "      --epsilon-min E  exploration rate of the last episode (default 0.01)\n"
             "      --lr R           Adam step size (default 0.003)\n"
             "      --epochs K       full-batch Adam steps after each episode (default 200)\n"
+            "      --l2 W           weight decay on the weights (default 0)\n"
             "      --replay M       also train on the last M examples of earlier episodes\n"
             "                       (default 0: only the episode just played, as the paper)\n"
             "      --tests T        greedy test episodes after each training episode for the\n"
@@ -35,48 +37,90 @@ static void usage(FILE *f)
             "                       baseline, falling linearly to 0 over --guide-episodes\n"
             "                       (default 0: plain epsilon-greedy, as the paper)\n"
             "      --guide-episodes N  episodes over which the guide fades (default 0)\n"
+            "      --sweeps K       after each episode, K times: recompute the targets of every\n"
+            "                       stored state with the current net, then train (fitted\n"
+            "                       value iteration over the replay; default 0, as the paper)\n"
+            "      --threads N      threads for the sweeps (default 2)\n"
+            "      --sample N       add N states drawn over the whole state space (robot 0.11-2 m\n"
+            "                       from the ball, any heading) to the training set for good; the\n"
+            "                       sweeps keep their targets current (default 0)\n"
             "      --curve FILE     write the learning curve as CSV\n"
             "      --field NAME     paper | divb | diva (default paper)\n"
             "  -o, --out FILE       weights file (default weights/expN.sslrlw)\n"
             "  -q, --quiet          no per-episode progress\n");
 }
 
+/* The training set: visited states, their net inputs and their targets. */
 typedef struct {
     int nf;
     int n, cap;
     double *X, *t;
+    sslrl_state *s;
     const sslrl_experiment *e;
     const sslrl_world_params *p;
 } dataset;
 
-static int ds_push(dataset *d, const double *x, double t)
+static int ds_push(dataset *d, const sslrl_state *s, double t)
 {
     if (d->n == d->cap) {
         int cap = d->cap ? 2 * d->cap : 1024;
         double *X = realloc(d->X, sizeof(double) * (size_t)cap * (size_t)d->nf);
+        if (X)
+            d->X = X;
         double *T = X ? realloc(d->t, sizeof(double) * (size_t)cap) : NULL;
-        if (!X || !T) {
-            d->X = X ? X : d->X;
+        if (T)
+            d->t = T;
+        sslrl_state *S = T ? realloc(d->s, sizeof(sslrl_state) * (size_t)cap) : NULL;
+        if (!S)
             return -1;
-        }
-        d->X = X;
-        d->t = T;
+        d->s = S;
         d->cap = cap;
     }
-    memcpy(&d->X[(size_t)d->n * (size_t)d->nf], x, sizeof(double) * (size_t)d->nf);
+    sslrl_experiment_features(d->e, d->p, s, &d->X[(size_t)d->n * (size_t)d->nf]);
+    d->s[d->n] = *s;
     d->t[d->n++] = t;
     return 0;
 }
 
-/* Keeps only the last m examples. */
-static void ds_keep_last(dataset *d, int m)
+/* Keeps the first `fixed` examples and the last m of the others. */
+static void ds_keep_last(dataset *d, int fixed, int m)
 {
-    if (d->n <= m)
+    if (d->n - fixed <= m)
         return;
-    int drop = d->n - m;
-    memmove(d->X, &d->X[(size_t)drop * (size_t)d->nf], sizeof(double) * (size_t)m * (size_t)d->nf);
-    memmove(d->t, &d->t[drop], sizeof(double) * (size_t)m);
-    d->n = m;
+    int drop = d->n - fixed - m;
+    size_t nf = (size_t)d->nf;
+    memmove(&d->X[(size_t)fixed * nf], &d->X[(size_t)(fixed + drop) * nf], sizeof(double) * (size_t)m * nf);
+    memmove(&d->t[fixed], &d->t[fixed + drop], sizeof(double) * (size_t)m);
+    memmove(&d->s[fixed], &d->s[fixed + drop], sizeof(sslrl_state) * (size_t)m);
+    d->n = fixed + m;
+}
+
+/* A state for the fixed sample: an episode start whose robot is put
+ * anywhere from touching the ball to 2 m away, facing anywhere, moving at
+ * one of the experiment's speeds (moving-ball experiments), with the
+ * keeper where its policy would wait. */
+static void sample_state(const sslrl_experiment *e, const sslrl_world_params *p, sslrl_rng *r,
+                         sslrl_state *s)
+{
+    const sslrl_field *f = &p->field;
+    for (;;) {
+        sslrl_experiment_start(e, p, sslrl_rng_next(r) % TOOL_CURVE_SEED_BASE, s);
+        double d = sslrl_rng_range(r, p->robot_radius + p->ball_radius, 2.0);
+        double a = sslrl_rng_range(r, -M_PI, M_PI);
+        double x = s->ball[0] + d * cos(a), y = s->ball[1] + d * sin(a);
+        if (fabs(x) > f->length / 2 || fabs(y) > f->width / 2 || sslrl_field_in_defense(f, x, y))
+            continue;
+        s->robot[0] = x;
+        s->robot[1] = y;
+        if (e->moving_ball) {
+            double v = e->speeds[sslrl_rng_below(r, (uint32_t)e->n_speeds)], h = sslrl_rng_range(r, -M_PI, M_PI);
+            s->robot_vel[0] = v * cos(h);
+            s->robot_vel[1] = v * sin(h);
+        }
+        if (e->keeper_mode == SSLRL_KEEPER_SMARTER)
+            sslrl_field_defense_border(f, s->ball[0], s->ball[1], &s->keeper[0], &s->keeper[1]);
+        return;
+    }
 }
 
 /* One training episode of Algorithm 5: at every step the lookahead gives
@@ -93,9 +137,7 @@ static int train_episode(sslrl_skill *k, dataset *d, uint64_t seed, double eps, 
         sslrl_decision dec;
         if ((rc = sslrl_skill_decide(k, s, &dec)) != SSLRL_OK)
             break;
-        double x[SSLRL_MAX_FEATURES];
-        sslrl_experiment_features(e, d->p, s, x);
-        if (ds_push(d, x, dec.value) != 0)
+        if (ds_push(d, s, dec.value) != 0)
             return SSLRL_ENOMEM;
         int a = dec.action;
         double u = sslrl_rng_uniform(rng);
@@ -107,6 +149,50 @@ static int train_episode(sslrl_skill *k, dataset *d, uint64_t seed, double eps, 
         ++*steps;
     }
     return rc;
+}
+
+/* A sweep: the targets of every stored state recomputed by the lookahead
+ * with the current net (fitted value iteration), split over threads. */
+typedef struct {
+    sslrl_skill *k;
+    dataset *d;
+    int from, to, rc;
+} sweep_job;
+
+static void *sweep_main(void *arg)
+{
+    sweep_job *j = arg;
+    for (int i = j->from; i < j->to && j->rc == SSLRL_OK; i++) {
+        sslrl_decision dec;
+        j->rc = sslrl_skill_decide(j->k, &j->d->s[i], &dec);
+        j->d->t[i] = dec.value;
+    }
+    sslrl_world_thread_cleanup();
+    return NULL;
+}
+
+static int sweep(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, dataset *d)
+{
+    pthread_t th[16];
+    sweep_job jobs[16];
+    int started = 0;
+    for (int w = 0; w < n_workers; w++) {
+        sslrl_mlp_copy_params(sslrl_skill_mlp(workers[w]), net);
+        jobs[w] = (sweep_job){workers[w], d, (int)((long)d->n * w / n_workers),
+                              (int)((long)d->n * (w + 1) / n_workers), SSLRL_OK};
+    }
+    for (int w = 1; w < n_workers; w++)
+        if (pthread_create(&th[w], NULL, sweep_main, &jobs[w]) == 0)
+            started = w;
+        else
+            jobs[w].rc = SSLRL_ETHREAD;
+    sweep_main(&jobs[0]);
+    for (int w = 1; w <= started; w++)
+        pthread_join(th[w], NULL);
+    for (int w = 0; w < n_workers; w++)
+        if (jobs[w].rc != SSLRL_OK)
+            return jobs[w].rc;
+    return SSLRL_OK;
 }
 
 static int parse_hidden(const char *arg, int *sizes, int *n)
@@ -130,13 +216,13 @@ int main(int argc, char **argv)
 {
     long exp_id = 0, episodes = 100, epochs = 200, replay = 0, tests = 5;
     uint64_t seed = 1;
-    double gamma = 0.98, eps0 = 0.1, eps1 = 0.01, lr = 0.003, init_value = 0.05, guide0 = 0;
-    long guide_episodes = 0;
+    double gamma = 0.98, eps0 = 0.1, eps1 = 0.01, lr = 0.003, init_value = 0.05, guide0 = 0, l2 = 0;
+    long guide_episodes = 0, sweeps = 0, threads = 2, n_sample = 0;
     int hidden[SSLRL_MLP_MAX_LAYERS], n_hidden = 2;
     hidden[0] = hidden[1] = 32;
     const char *curve_path = NULL, *out_path = NULL, *field_name = "paper";
     int quiet = 0;
-    enum { O_HIDDEN = 256, O_GAMMA, O_EPS, O_EPSMIN, O_LR, O_EPOCHS, O_REPLAY, O_TESTS, O_CURVE, O_FIELD, O_INIT, O_GUIDE, O_GUIDE_EPS };
+    enum { O_HIDDEN = 256, O_GAMMA, O_EPS, O_EPSMIN, O_LR, O_EPOCHS, O_REPLAY, O_TESTS, O_CURVE, O_FIELD, O_INIT, O_GUIDE, O_GUIDE_EPS, O_SWEEPS, O_THREADS, O_SAMPLE, O_L2 };
     static const struct option longopts[] = {
         {"experiment", required_argument, 0, 'e'}, {"episodes", required_argument, 0, 'n'},
         {"seed", required_argument, 0, 's'},       {"hidden", required_argument, 0, O_HIDDEN},
@@ -145,7 +231,9 @@ int main(int argc, char **argv)
         {"epochs", required_argument, 0, O_EPOCHS}, {"replay", required_argument, 0, O_REPLAY},
         {"tests", required_argument, 0, O_TESTS},  {"curve", required_argument, 0, O_CURVE},
         {"field", required_argument, 0, O_FIELD},  {"init-value", required_argument, 0, O_INIT},
-        {"guide", required_argument, 0, O_GUIDE},  {"guide-episodes", required_argument, 0, O_GUIDE_EPS},  {"out", required_argument, 0, 'o'},
+        {"guide", required_argument, 0, O_GUIDE},  {"guide-episodes", required_argument, 0, O_GUIDE_EPS},
+        {"sweeps", required_argument, 0, O_SWEEPS}, {"threads", required_argument, 0, O_THREADS},
+        {"sample", required_argument, 0, O_SAMPLE}, {"l2", required_argument, 0, O_L2},  {"out", required_argument, 0, 'o'},
         {"quiet", no_argument, 0, 'q'},            {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0}};
     int c, bad = 0;
@@ -172,6 +260,10 @@ int main(int argc, char **argv)
         case O_FIELD: field_name = optarg; break;
         case O_GUIDE: bad |= tool_double("--guide", optarg, 0.0, 1.0, &guide0); break;
         case O_GUIDE_EPS: bad |= tool_int("--guide-episodes", optarg, 0, 1000000, &guide_episodes); break;
+        case O_SWEEPS: bad |= tool_int("--sweeps", optarg, 0, 1000, &sweeps); break;
+        case O_THREADS: bad |= tool_int("--threads", optarg, 1, 16, &threads); break;
+        case O_L2: bad |= tool_double("--l2", optarg, 0.0, 1.0, &l2); break;
+        case O_SAMPLE: bad |= tool_int("--sample", optarg, 0, 10000000, &n_sample); break;
         case O_INIT: bad |= tool_double("--init-value", optarg, 0.0, 0.999, &init_value); break;
         case 'o': out_path = optarg; break;
         case 'q': quiet = 1; break;
@@ -185,6 +277,8 @@ int main(int argc, char **argv)
         usage(stderr);
         return 2;
     }
+    if (n_sample > 0 && sweeps == 0)
+        sweeps = 1; /* a fixed sample needs its targets refreshed */
     sslrl_field_preset preset;
     if (sslrl_field_preset_parse(field_name, &preset) != SSLRL_OK) {
         fprintf(stderr, "--field: unknown field '%s' (paper, divb, diva)\n", field_name);
@@ -223,6 +317,13 @@ int main(int argc, char **argv)
         return 1;
     }
     net = sslrl_skill_mlp(k);
+    sslrl_skill *workers[16] = {0};
+    for (long w = 0; w < threads && sweeps > 0; w++) {
+        if ((rc = sslrl_skill_create(&e, &p, net, gamma, &workers[w])) != SSLRL_OK) {
+            fprintf(stderr, "sslrl-train: cannot set up: %s\n", sslrl_strerror(rc));
+            return 1;
+        }
+    }
     FILE *curve = NULL;
     if (curve_path) {
         curve = fopen(curve_path, "w");
@@ -236,6 +337,7 @@ int main(int argc, char **argv)
     sslrl_mlp_train_opts_default(&opts);
     opts.epochs = (int)epochs;
     opts.lr = lr;
+    opts.l2 = l2;
     sslrl_rng rng;
     sslrl_rng_seed(&rng, seed ^ 0x5EED5EEDull);
     dataset ds = {.nf = e.n_features, .e = &e, .p = &p};
@@ -246,10 +348,22 @@ int main(int argc, char **argv)
     if (!quiet)
         fprintf(stderr, "sslrl-train: experiment %ld, %ld episodes, seed %llu, %d actions\n", exp_id,
                 episodes, (unsigned long long)seed, e.n_actions);
+    if (n_sample > 0) {
+        sslrl_rng srng;
+        sslrl_rng_seed(&srng, seed ^ 0xA5A5A5A5ull);
+        for (long i = 0; i < n_sample; i++) {
+            sslrl_state st;
+            sample_state(&e, &p, &srng, &st);
+            if (ds_push(&ds, &st, 0.0) != 0) {
+                fprintf(stderr, "sslrl-train: out of memory\n");
+                return 1;
+            }
+        }
+    }
     for (long ep = 0; ep < episodes; ep++) {
         double eps = episodes > 1 ? eps0 + (eps1 - eps0) * (double)ep / (double)(episodes - 1) : eps0;
         if (replay == 0)
-            ds.n = 0;
+            ds.n = (int)n_sample;
         sslrl_state fin;
         int steps;
         double guide = guide_episodes > 0 && ep < guide_episodes
@@ -259,13 +373,19 @@ int main(int argc, char **argv)
             fprintf(stderr, "sslrl-train: episode %ld failed: %s\n", ep + 1, sslrl_strerror(rc));
             return 1;
         }
-        double loss = 0;
-        if (ds.n > 0 && epochs > 0 && (rc = sslrl_mlp_train(net, ds.X, ds.t, ds.n, &opts, &loss)) != SSLRL_OK) {
-            fprintf(stderr, "sslrl-train: training failed: %s\n", sslrl_strerror(rc));
-            return 1;
-        }
         if (replay > 0)
-            ds_keep_last(&ds, (int)replay);
+            ds_keep_last(&ds, (int)n_sample, (int)replay);
+        double loss = 0;
+        for (long sw = 0; sw <= sweeps && ds.n > 0 && epochs > 0; sw++) {
+            if (sw > 0 && (rc = sweep(workers, (int)threads, net, &ds)) != SSLRL_OK) {
+                fprintf(stderr, "sslrl-train: sweep failed: %s\n", sslrl_strerror(rc));
+                return 1;
+            }
+            if ((rc = sslrl_mlp_train(net, ds.X, ds.t, ds.n, &opts, &loss)) != SSLRL_OK) {
+                fprintf(stderr, "sslrl-train: training failed: %s\n", sslrl_strerror(rc));
+                return 1;
+            }
+        }
         int goals = 0;
         for (long i = 0; i < tests; i++) {
             sslrl_state tf;
@@ -316,6 +436,9 @@ int main(int argc, char **argv)
     fprintf(stderr, "sslrl-train: wrote %s after %ld episodes in %.1f s\n", out_path, episodes, tool_now() - t0);
     free(ds.X);
     free(ds.t);
+    free(ds.s);
+    for (long w = 0; w < threads; w++)
+        sslrl_skill_destroy(workers[w]);
     sslrl_skill_destroy(k);
     return 0;
 }

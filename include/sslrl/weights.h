@@ -5,7 +5,8 @@
  * with (field geometry included), the input normalisation, the layer
  * sizes, the parameters, the training hyperparameters and a CRC-32 of
  * everything before it. All numbers are little-endian; doubles are IEEE
- * 754 binary64. See docs/WEIGHTS.md for the byte layout.
+ * 754 binary64. See docs/WEIGHTS.md for the byte layout and the error
+ * messages.
  */
 #ifndef SSLRL_WEIGHTS_H
 #define SSLRL_WEIGHTS_H
@@ -40,17 +41,26 @@ typedef struct sslrl_weights_meta {
     sslrl_train_meta train;
 } sslrl_weights_meta;
 
-/* Writes m and meta to path (atomically: a temporary file renamed into
- * place). Returns SSLRL_OK, SSLRL_EINVAL or SSLRL_EIO. */
+/* Writes m and meta to path (atomically: a temporary file path.tmpXXXXXX in
+ * the same directory, fsync'd, renamed into place; mode 0644). Refuses with
+ * SSLRL_EINVAL what load would refuse: experiment out of 1..6, a net whose
+ * input count is not the experiment's n_features, a non-finite world or
+ * training value, an unknown defense shape, a negative count. Returns
+ * SSLRL_OK, SSLRL_EINVAL, SSLRL_ENOMEM or SSLRL_EIO. */
 int sslrl_weights_save(const char *path, const sslrl_mlp *m, const sslrl_weights_meta *meta);
 
 /* Reads a weights file. expect_experiment 1..6 refuses a file of another
  * experiment (SSLRL_EMISMATCH); 0 accepts any. The net is created with
- * room for max_batch samples. On failure, returns SSLRL_EIO (cannot open
- * or read), SSLRL_EFORMAT (bad magic or impossible contents),
- * SSLRL_EVERSION, SSLRL_ETRUNCATED, SSLRL_ECHECKSUM, SSLRL_EMISMATCH or
- * SSLRL_ENOMEM, and writes a one-line explanation naming the file into
- * err (errlen bytes, may be NULL / 0). */
+ * room for max_batch (>= 1) samples; meta may be NULL. On failure, returns
+ * SSLRL_EINVAL (bad arguments), SSLRL_EIO (cannot open or read, not a
+ * regular file), SSLRL_EFORMAT (bad magic, impossible contents, larger
+ * than 64 MiB, data after the checksum), SSLRL_EVERSION, SSLRL_ETRUNCATED
+ * (also an empty file or a prefix of the magic), SSLRL_ECHECKSUM,
+ * SSLRL_EMISMATCH (other experiment, or inputs != the experiment's
+ * n_features) or SSLRL_ENOMEM, leaves *out and *meta untouched, and writes
+ * a one-line explanation starting with the path into err (errlen bytes,
+ * may be NULL / 0; "" on success). The world parameters need only be
+ * finite, not physically valid (see sslrl_world_params_check()). */
 int sslrl_weights_load(const char *path, int expect_experiment, int max_batch,
                        sslrl_mlp **out, sslrl_weights_meta *meta,
                        char *err, size_t errlen);

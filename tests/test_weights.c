@@ -1,0 +1,732 @@
+/* Tests of the weights files: round trips and every way a file can be
+ * wrong (truncated, corrupt, foreign, from another version or experiment).
+ * Files live in a mkdtemp directory under /tmp, removed at the end. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <dirent.h>
+#include <fcntl.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "sslrl/error.h"
+#include "sslrl/experiment.h"
+#include "sslrl/mlp.h"
+#include "sslrl/rng.h"
+#include "sslrl/weights.h"
+
+/* Byte offsets of the format (docs/WEIGHTS.md). */
+enum {
+    OFF_VERSION = 8,
+    OFF_EXPERIMENT = 12,
+    OFF_WORLD = 16,
+    OFF_SHAPE = 16 + 6 * 8,
+    OFF_META = 244,
+    OFF_LAYERS = 296,
+    OFF_SIZES = 300
+};
+
+typedef struct {
+    char dir[64];
+    char path[128];
+} fixture;
+
+static int setup(void **state)
+{
+    fixture *f = calloc(1, sizeof *f);
+    if (!f)
+        return -1;
+    strcpy(f->dir, "/tmp/sslrl-test-weights-XXXXXX");
+    if (!mkdtemp(f->dir)) {
+        free(f);
+        return -1;
+    }
+    snprintf(f->path, sizeof f->path, "%s/exp.sslrlw", f->dir);
+    *state = f;
+    return 0;
+}
+
+static int teardown(void **state)
+{
+    fixture *f = *state;
+    DIR *d = opendir(f->dir);
+    if (d) {
+        struct dirent *e;
+        char p[512];
+        while ((e = readdir(d)) != NULL) {
+            if (strcmp(e->d_name, ".") == 0 || strcmp(e->d_name, "..") == 0)
+                continue;
+            snprintf(p, sizeof p, "%s/%s", f->dir, e->d_name);
+            if (rmdir(p) != 0)
+                unlink(p);
+        }
+        closedir(d);
+    }
+    rmdir(f->dir);
+    free(f);
+    return 0;
+}
+
+/* ---- helpers ------------------------------------------------------------------ */
+
+/* Every field a distinct value, so a swapped or dropped field shows. */
+static void fill_meta(sslrl_weights_meta *m, int experiment)
+{
+    memset(m, 0, sizeof *m);
+    m->experiment = experiment;
+    sslrl_field *f = &m->world.field;
+    double v = 1.0;
+    f->length = v += 0.125;
+    f->width = v += 0.125;
+    f->goal_width = v += 0.125;
+    f->goal_depth = v += 0.125;
+    f->goal_wall = v += 0.125;
+    f->boundary = v += 0.125;
+    f->defense_shape = SSLRL_DEFENSE_RECT;
+    f->defense_radius = v += 0.125;
+    f->defense_stretch = v += 0.125;
+    f->defense_width = v += 0.125;
+    f->defense_depth = v += 0.125;
+    sslrl_world_params *w = &m->world;
+    double *d[] = {&w->ball_radius, &w->ball_mass, &w->ball_decel, &w->ball_max_speed,
+                   &w->robot_radius, &w->robot_height, &w->kicker_half_width, &w->kick_reach,
+                   &w->kick_force, &w->kick_duration, &w->substep, &w->decision_step,
+                   &w->wall_restitution, &w->robot_restitution, &w->keeper_max_speed,
+                   &w->keeper_max_accel, &w->keeper_reaction, &w->episode_limit};
+    for (size_t i = 0; i < sizeof d / sizeof d[0]; i++)
+        *d[i] = (v += 0.125) / 3.0; /* not exactly representable in decimal */
+    m->train.seed = 0xFEDCBA9876543210ull;
+    m->train.episodes = 65;
+    m->train.epochs = 300;
+    m->train.gamma = 0.97;
+    m->train.epsilon = 0.3;
+    m->train.epsilon_min = 0.01;
+    m->train.lr = 1e-3 / 3.0;
+    m->train.replay = 4000;
+}
+
+/* The net's input count an experiment needs. */
+static int nf(int experiment)
+{
+    sslrl_experiment e;
+    assert_int_equal(sslrl_experiment_get(experiment, &e), SSLRL_OK);
+    assert_true(e.n_features >= 3 && e.n_features <= 16);
+    return e.n_features;
+}
+
+static int same_bits(double a, double b) { return memcmp(&a, &b, sizeof a) == 0; }
+
+static void assert_meta_equal(const sslrl_weights_meta *a, const sslrl_weights_meta *b)
+{
+    assert_int_equal(a->experiment, b->experiment);
+    const sslrl_field *fa = &a->world.field, *fb = &b->world.field;
+    assert_true(same_bits(fa->length, fb->length));
+    assert_true(same_bits(fa->width, fb->width));
+    assert_true(same_bits(fa->goal_width, fb->goal_width));
+    assert_true(same_bits(fa->goal_depth, fb->goal_depth));
+    assert_true(same_bits(fa->goal_wall, fb->goal_wall));
+    assert_true(same_bits(fa->boundary, fb->boundary));
+    assert_int_equal(fa->defense_shape, fb->defense_shape);
+    assert_true(same_bits(fa->defense_radius, fb->defense_radius));
+    assert_true(same_bits(fa->defense_stretch, fb->defense_stretch));
+    assert_true(same_bits(fa->defense_width, fb->defense_width));
+    assert_true(same_bits(fa->defense_depth, fb->defense_depth));
+    const sslrl_world_params *wa = &a->world, *wb = &b->world;
+    assert_true(same_bits(wa->ball_radius, wb->ball_radius));
+    assert_true(same_bits(wa->ball_mass, wb->ball_mass));
+    assert_true(same_bits(wa->ball_decel, wb->ball_decel));
+    assert_true(same_bits(wa->ball_max_speed, wb->ball_max_speed));
+    assert_true(same_bits(wa->robot_radius, wb->robot_radius));
+    assert_true(same_bits(wa->robot_height, wb->robot_height));
+    assert_true(same_bits(wa->kicker_half_width, wb->kicker_half_width));
+    assert_true(same_bits(wa->kick_reach, wb->kick_reach));
+    assert_true(same_bits(wa->kick_force, wb->kick_force));
+    assert_true(same_bits(wa->kick_duration, wb->kick_duration));
+    assert_true(same_bits(wa->substep, wb->substep));
+    assert_true(same_bits(wa->decision_step, wb->decision_step));
+    assert_true(same_bits(wa->wall_restitution, wb->wall_restitution));
+    assert_true(same_bits(wa->robot_restitution, wb->robot_restitution));
+    assert_true(same_bits(wa->keeper_max_speed, wb->keeper_max_speed));
+    assert_true(same_bits(wa->keeper_max_accel, wb->keeper_max_accel));
+    assert_true(same_bits(wa->keeper_reaction, wb->keeper_reaction));
+    assert_true(same_bits(wa->episode_limit, wb->episode_limit));
+    const sslrl_train_meta *ta = &a->train, *tb = &b->train;
+    assert_true(ta->seed == tb->seed);
+    assert_int_equal(ta->episodes, tb->episodes);
+    assert_int_equal(ta->epochs, tb->epochs);
+    assert_true(same_bits(ta->gamma, tb->gamma));
+    assert_true(same_bits(ta->epsilon, tb->epsilon));
+    assert_true(same_bits(ta->epsilon_min, tb->epsilon_min));
+    assert_true(same_bits(ta->lr, tb->lr));
+    assert_int_equal(ta->replay, tb->replay);
+}
+
+/* A net with random biases and a non-trivial normalisation. */
+static sslrl_mlp *make_net(int n_sizes, const int *sizes, uint64_t seed)
+{
+    sslrl_mlp *m = NULL;
+    assert_int_equal(sslrl_mlp_create(n_sizes, sizes, 4, seed, &m), SSLRL_OK);
+    sslrl_rng r;
+    sslrl_rng_seed(&r, seed ^ 0x55);
+    double *p = sslrl_mlp_params(m);
+    for (size_t i = 0; i < sslrl_mlp_n_params(m); i++)
+        p[i] += sslrl_rng_range(&r, -0.1, 0.1);
+    double off[16], sc[16];
+    for (int i = 0; i < sizes[0]; i++) {
+        off[i] = sslrl_rng_range(&r, -2, 2);
+        sc[i] = sslrl_rng_range(&r, 0.1, 3);
+    }
+    assert_int_equal(sslrl_mlp_set_normalisation(m, off, sc), SSLRL_OK);
+    return m;
+}
+
+static uint8_t *read_all(const char *path, size_t *len)
+{
+    FILE *f = fopen(path, "rb");
+    assert_non_null(f);
+    assert_int_equal(fseek(f, 0, SEEK_END), 0);
+    long n = ftell(f);
+    assert_true(n >= 0);
+    rewind(f);
+    uint8_t *b = malloc((size_t)n + 1);
+    assert_non_null(b);
+    assert_int_equal(fread(b, 1, (size_t)n, f), (size_t)n);
+    fclose(f);
+    *len = (size_t)n;
+    return b;
+}
+
+static void write_all(const char *path, const uint8_t *b, size_t len)
+{
+    FILE *f = fopen(path, "wb");
+    assert_non_null(f);
+    if (len)
+        assert_int_equal(fwrite(b, 1, len, f), len);
+    assert_int_equal(fclose(f), 0);
+}
+
+/* Bit-by-bit CRC-32 (IEEE), independent of the library's table version. */
+static uint32_t crc32_bitwise(const uint8_t *p, size_t n)
+{
+    uint32_t c = 0xFFFFFFFFu;
+    for (size_t i = 0; i < n; i++) {
+        c ^= p[i];
+        for (int k = 0; k < 8; k++)
+            c = (c >> 1) ^ (0xEDB88320u & (0u - (c & 1u)));
+    }
+    return ~c;
+}
+
+static void put_u32_at(uint8_t *b, size_t off, uint32_t v)
+{
+    for (int i = 0; i < 4; i++)
+        b[off + (size_t)i] = (uint8_t)(v >> (8 * i));
+}
+
+static void put_f64_at(uint8_t *b, size_t off, double d)
+{
+    uint64_t v;
+    memcpy(&v, &d, sizeof v);
+    for (int i = 0; i < 8; i++)
+        b[off + (size_t)i] = (uint8_t)(v >> (8 * i));
+}
+
+static uint32_t get_u32_at(const uint8_t *b, size_t off)
+{
+    uint32_t v = 0;
+    for (int i = 0; i < 4; i++)
+        v |= (uint32_t)b[off + (size_t)i] << (8 * i);
+    return v;
+}
+
+static double get_f64_at(const uint8_t *b, size_t off)
+{
+    uint64_t v = 0;
+    for (int i = 0; i < 8; i++)
+        v |= (uint64_t)b[off + (size_t)i] << (8 * i);
+    double d;
+    memcpy(&d, &v, sizeof d);
+    return d;
+}
+
+static void fix_crc(uint8_t *b, size_t len)
+{
+    put_u32_at(b, len - 4, crc32_bitwise(b, len - 4));
+}
+
+/* Loads and checks the code, that the message names the file, and that the
+ * outputs were left alone. */
+static void expect_load(const char *path, int expect, int want_rc, const char *want_text)
+{
+    sslrl_mlp *sentinel = (sslrl_mlp *)&want_rc, *m = sentinel;
+    sslrl_weights_meta meta, before;
+    memset(&meta, 0xA5, sizeof meta);
+    before = meta;
+    char err[256];
+    memset(err, 'x', sizeof err);
+    int rc = sslrl_weights_load(path, expect, 8, &m, &meta, err, sizeof err);
+    if (rc != want_rc)
+        fail_msg("load of %s: got %d (%s), want %d (%s); message \"%s\"", path, rc,
+                 sslrl_strerror(rc), want_rc, sslrl_strerror(want_rc), err);
+    assert_non_null(memchr(err, '\0', sizeof err));
+    assert_true(strlen(err) > strlen(path));
+    assert_non_null(strstr(err, path));
+    assert_null(strchr(err, '\n'));
+    if (want_text && !strstr(err, want_text))
+        fail_msg("message \"%s\" does not say \"%s\"", err, want_text);
+    assert_ptr_equal(m, sentinel);
+    assert_memory_equal(&meta, &before, sizeof meta);
+}
+
+/* The net of saved_file(): NIN-8-6-1, NIN = the inputs of experiment 3. */
+static sslrl_mlp *saved_net(void)
+{
+    const int sizes[] = {nf(3), 8, 6, 1};
+    return make_net(4, sizes, 7);
+}
+
+/* Offsets of the normalisation and the parameters in saved_file(). */
+static size_t off_norm(void) { return OFF_SIZES + 16; }
+static size_t off_params(void) { return off_norm() + 16 * (size_t)nf(3); }
+
+/* Saves saved_net() for experiment 3 and returns the file's bytes. */
+static uint8_t *saved_file(const char *path, size_t *len)
+{
+    sslrl_mlp *m = saved_net();
+    sslrl_weights_meta meta;
+    fill_meta(&meta, 3);
+    assert_int_equal(sslrl_weights_save(path, m, &meta), SSLRL_OK);
+    size_t np = sslrl_mlp_n_params(m);
+    assert_int_equal(np, 8 * ((size_t)nf(3) + 1) + 6 * 9 + 7);
+    sslrl_mlp_destroy(m);
+    uint8_t *b = read_all(path, len);
+    /* 300 header + 4 sizes + offsets + scales + params + CRC */
+    assert_int_equal(*len, off_params() + 8 * np + 4);
+    return b;
+}
+
+/* ---- round trips ------------------------------------------------------------------ */
+
+static void check_round_trip(const char *path, int n_sizes, const int *sizes, int experiment)
+{
+    sslrl_mlp *m = make_net(n_sizes, sizes, 1234), *back = NULL;
+    sslrl_weights_meta meta, got;
+    fill_meta(&meta, experiment);
+    assert_int_equal(sslrl_weights_save(path, m, &meta), SSLRL_OK);
+    char err[256] = "untouched";
+    assert_int_equal(sslrl_weights_load(path, experiment, 33, &back, &got, err, sizeof err),
+                     SSLRL_OK);
+    assert_string_equal(err, "");
+    assert_meta_equal(&meta, &got);
+    assert_int_equal(sslrl_mlp_n_layers(back), n_sizes);
+    for (int l = 0; l < n_sizes; l++)
+        assert_int_equal(sslrl_mlp_size(back, l), sizes[l]);
+    assert_int_equal(sslrl_mlp_max_batch(back), 33);
+    size_t np = sslrl_mlp_n_params(m);
+    assert_int_equal(sslrl_mlp_n_params(back), np);
+    assert_memory_equal(sslrl_mlp_params(m), sslrl_mlp_params(back), np * sizeof(double));
+    double o1[16], s1[16], o2[16], s2[16];
+    sslrl_mlp_get_normalisation(m, o1, s1);
+    sslrl_mlp_get_normalisation(back, o2, s2);
+    assert_memory_equal(o1, o2, (size_t)sizes[0] * sizeof(double));
+    assert_memory_equal(s1, s2, (size_t)sizes[0] * sizeof(double));
+    sslrl_rng r;
+    sslrl_rng_seed(&r, 5);
+    for (int k = 0; k < 20; k++) {
+        double x[16], ya, yb;
+        for (int i = 0; i < sizes[0]; i++)
+            x[i] = sslrl_rng_range(&r, -3, 3);
+        assert_int_equal(sslrl_mlp_forward(m, x, &ya), SSLRL_OK);
+        assert_int_equal(sslrl_mlp_forward(back, x, &yb), SSLRL_OK);
+        assert_true(same_bits(ya, yb));
+    }
+    sslrl_mlp_destroy(back);
+    /* any experiment accepted with 0; meta may be NULL, err may be NULL */
+    assert_int_equal(sslrl_weights_load(path, 0, 1, &back, NULL, NULL, 0), SSLRL_OK);
+    sslrl_mlp_destroy(back);
+    sslrl_mlp_destroy(m);
+}
+
+static void test_round_trip(void **state)
+{
+    fixture *f = *state;
+    const int a1[] = {nf(1), 8, 6, 1}, a4[] = {nf(4), 8, 6, 1}, b[] = {nf(2), 16, 1};
+    const int c[] = {nf(6), 32, 32, 1}, d[] = {nf(3), 5, 4, 3, 2, 2, 2, 1};
+    check_round_trip(f->path, 4, a1, 1);
+    check_round_trip(f->path, 4, a4, 4); /* overwrites the file */
+    check_round_trip(f->path, 3, b, 2);
+    check_round_trip(f->path, 4, c, 6);
+    check_round_trip(f->path, 8, d, 3);
+    /* the default world of the library round-trips too */
+    sslrl_weights_meta meta, got;
+    fill_meta(&meta, 5);
+    sslrl_world_params_default(&meta.world, SSLRL_FIELD_PAPER);
+    const int b5[] = {nf(5), 16, 1};
+    sslrl_mlp *m = make_net(3, b5, 3), *back;
+    assert_int_equal(sslrl_weights_save(f->path, m, &meta), SSLRL_OK);
+    assert_int_equal(sslrl_weights_load(f->path, 5, 1, &back, &got, NULL, 0), SSLRL_OK);
+    assert_meta_equal(&meta, &got);
+    sslrl_mlp_destroy(m);
+    sslrl_mlp_destroy(back);
+}
+
+/* The layout of docs/WEIGHTS.md, checked on the bytes. */
+static void test_layout(void **state)
+{
+    fixture *f = *state;
+    size_t len;
+    uint8_t *b = saved_file(f->path, &len);
+    assert_memory_equal(b, "SSLRLWTS", 8);
+    const uint8_t v1[4] = {1, 0, 0, 0}, e3[4] = {3, 0, 0, 0}, l4[4] = {4, 0, 0, 0};
+    assert_memory_equal(b + OFF_VERSION, v1, 4);
+    assert_memory_equal(b + OFF_EXPERIMENT, e3, 4);
+    assert_memory_equal(b + OFF_LAYERS, l4, 4);
+    const uint8_t rect[4] = {1, 0, 0, 0}, s8[4] = {8, 0, 0, 0};
+    assert_memory_equal(b + OFF_SHAPE, rect, 4);
+    assert_memory_equal(b + OFF_SIZES + 4, s8, 4);
+    /* field.length = 1.125 = 0x3FF2000000000000, little-endian */
+    const uint8_t len_bytes[8] = {0, 0, 0, 0, 0, 0, 0xF2, 0x3F};
+    assert_memory_equal(b + OFF_WORLD, len_bytes, 8);
+    /* seed, little-endian */
+    const uint8_t seed[8] = {0x10, 0x32, 0x54, 0x76, 0x98, 0xBA, 0xDC, 0xFE};
+    assert_memory_equal(b + OFF_META, seed, 8);
+    /* every world and training field at its documented place */
+    sslrl_weights_meta m;
+    fill_meta(&m, 3);
+    const sslrl_field *fl = &m.world.field;
+    const sslrl_world_params *w = &m.world;
+    const double field_a[6] = {fl->length, fl->width, fl->goal_width, fl->goal_depth,
+                               fl->goal_wall, fl->boundary};
+    const double field_b[4] = {fl->defense_radius, fl->defense_stretch, fl->defense_width,
+                               fl->defense_depth};
+    const double world[18] = {w->ball_radius, w->ball_mass, w->ball_decel, w->ball_max_speed,
+                              w->robot_radius, w->robot_height, w->kicker_half_width,
+                              w->kick_reach, w->kick_force, w->kick_duration, w->substep,
+                              w->decision_step, w->wall_restitution, w->robot_restitution,
+                              w->keeper_max_speed, w->keeper_max_accel, w->keeper_reaction,
+                              w->episode_limit};
+    for (int i = 0; i < 6; i++)
+        assert_true(same_bits(get_f64_at(b, OFF_WORLD + 8 * (size_t)i), field_a[i]));
+    for (int i = 0; i < 4; i++)
+        assert_true(same_bits(get_f64_at(b, OFF_SHAPE + 4 + 8 * (size_t)i), field_b[i]));
+    for (int i = 0; i < 18; i++)
+        assert_true(same_bits(get_f64_at(b, OFF_WORLD + 84 + 8 * (size_t)i), world[i]));
+    assert_int_equal(get_u32_at(b, OFF_META + 8), 65);
+    assert_int_equal(get_u32_at(b, OFF_META + 12), 300);
+    assert_true(same_bits(get_f64_at(b, OFF_META + 16), m.train.gamma));
+    assert_true(same_bits(get_f64_at(b, OFF_META + 24), m.train.epsilon));
+    assert_true(same_bits(get_f64_at(b, OFF_META + 32), m.train.epsilon_min));
+    assert_true(same_bits(get_f64_at(b, OFF_META + 40), m.train.lr));
+    assert_int_equal(get_u32_at(b, OFF_META + 48), 4000);
+    /* normalisation and parameters follow the sizes */
+    sslrl_mlp *net = saved_net();
+    const int nin = nf(3);
+    assert_int_equal(get_u32_at(b, OFF_SIZES), nin);
+    double off[16], sc[16];
+    sslrl_mlp_get_normalisation(net, off, sc);
+    for (int i = 0; i < nin; i++) {
+        assert_true(same_bits(get_f64_at(b, off_norm() + 8 * (size_t)i), off[i]));
+        assert_true(same_bits(get_f64_at(b, off_norm() + 8 * (size_t)(nin + i)), sc[i]));
+    }
+    const double *prm = sslrl_mlp_params_const(net);
+    for (size_t i = 0; i < sslrl_mlp_n_params(net); i++)
+        assert_true(same_bits(get_f64_at(b, off_params() + 8 * i), prm[i]));
+    sslrl_mlp_destroy(net);
+    uint32_t crc = crc32_bitwise(b, len - 4);
+    const uint8_t crc_bytes[4] = {(uint8_t)crc, (uint8_t)(crc >> 8), (uint8_t)(crc >> 16),
+                                  (uint8_t)(crc >> 24)};
+    assert_memory_equal(b + len - 4, crc_bytes, 4);
+    /* the CRC is the standard one */
+    assert_true(crc32_bitwise((const uint8_t *)"123456789", 9) == 0xCBF43926u);
+    free(b);
+}
+
+/* Saving leaves exactly the file: no temporary behind, mode 0644. */
+static void test_save_atomic(void **state)
+{
+    fixture *f = *state;
+    size_t len;
+    free(saved_file(f->path, &len));
+    free(saved_file(f->path, &len));
+    DIR *d = opendir(f->dir);
+    assert_non_null(d);
+    int n = 0;
+    struct dirent *e;
+    while ((e = readdir(d)) != NULL)
+        if (strcmp(e->d_name, ".") != 0 && strcmp(e->d_name, "..") != 0) {
+            n++;
+            assert_string_equal(e->d_name, "exp.sslrlw");
+        }
+    closedir(d);
+    assert_int_equal(n, 1);
+    struct stat st;
+    assert_int_equal(stat(f->path, &st), 0);
+    assert_int_equal(st.st_mode & 0777, 0644);
+}
+
+static void test_save_invalid(void **state)
+{
+    fixture *f = *state;
+    /* experiments 1 and 2 differ in their input counts */
+    assert_true(nf(1) != nf(2));
+    const int s3[] = {nf(1), 8, 1}, s7[] = {nf(2), 8, 1};
+    sslrl_mlp *m3 = make_net(3, s3, 1), *m7 = make_net(3, s7, 1);
+    sslrl_weights_meta meta, bad;
+    fill_meta(&meta, 1);
+    assert_int_equal(sslrl_weights_save(NULL, m3, &meta), SSLRL_EINVAL);
+    assert_int_equal(sslrl_weights_save("", m3, &meta), SSLRL_EINVAL);
+    assert_int_equal(sslrl_weights_save(f->path, NULL, &meta), SSLRL_EINVAL);
+    assert_int_equal(sslrl_weights_save(f->path, m3, NULL), SSLRL_EINVAL);
+    bad = meta, bad.experiment = 0;
+    assert_int_equal(sslrl_weights_save(f->path, m3, &bad), SSLRL_EINVAL);
+    bad = meta, bad.experiment = 7;
+    assert_int_equal(sslrl_weights_save(f->path, m3, &bad), SSLRL_EINVAL);
+    /* inputs must match the experiment's state variables */
+    assert_int_equal(sslrl_weights_save(f->path, m7, &meta), SSLRL_EINVAL);
+    bad = meta, bad.experiment = 2;
+    assert_int_equal(sslrl_weights_save(f->path, m3, &bad), SSLRL_EINVAL);
+    assert_int_equal(sslrl_weights_save(f->path, m7, &bad), SSLRL_OK);
+    /* what load would refuse is not written */
+    bad = meta, bad.world.kick_force = NAN;
+    assert_int_equal(sslrl_weights_save(f->path, m3, &bad), SSLRL_EINVAL);
+    bad = meta, bad.world.field.defense_depth = INFINITY;
+    assert_int_equal(sslrl_weights_save(f->path, m3, &bad), SSLRL_EINVAL);
+    bad = meta, bad.world.field.defense_shape = (sslrl_defense_shape)7;
+    assert_int_equal(sslrl_weights_save(f->path, m3, &bad), SSLRL_EINVAL);
+    bad = meta, bad.train.gamma = NAN;
+    assert_int_equal(sslrl_weights_save(f->path, m3, &bad), SSLRL_EINVAL);
+    bad = meta, bad.train.episodes = -1;
+    assert_int_equal(sslrl_weights_save(f->path, m3, &bad), SSLRL_EINVAL);
+    /* cannot create the temporary file */
+    char nodir[192];
+    snprintf(nodir, sizeof nodir, "%s/no/such/dir/x.sslrlw", f->dir);
+    assert_int_equal(sslrl_weights_save(nodir, m3, &meta), SSLRL_EIO);
+    /* cannot rename over a directory: the temporary is removed */
+    char sub[192];
+    snprintf(sub, sizeof sub, "%s/adir", f->dir);
+    assert_int_equal(mkdir(sub, 0755), 0);
+    char inner[224];
+    snprintf(inner, sizeof inner, "%s/x", sub);
+    assert_int_equal(mkdir(inner, 0755), 0);
+    assert_int_equal(sslrl_weights_save(sub, m3, &meta), SSLRL_EIO);
+    rmdir(inner);
+    DIR *d = opendir(f->dir);
+    struct dirent *e;
+    while ((e = readdir(d)) != NULL)
+        assert_null(strstr(e->d_name, ".tmp"));
+    closedir(d);
+    sslrl_mlp_destroy(m3);
+    sslrl_mlp_destroy(m7);
+}
+
+/* ---- damaged files ------------------------------------------------------------------- */
+
+static void test_truncated(void **state)
+{
+    fixture *f = *state;
+    size_t len;
+    uint8_t *b = saved_file(f->path, &len);
+    const size_t cuts[] = {0, 4, 7, 8, 11, 12, 100, 243, 299, 300, 302, 316, 330,
+                           off_params(), off_params() + 300, len - 5, len - 4, len - 1};
+    for (size_t i = 0; i < sizeof cuts / sizeof cuts[0]; i++) {
+        write_all(f->path, b, cuts[i]);
+        expect_load(f->path, 3, SSLRL_ETRUNCATED, "truncated");
+    }
+    /* a short file that is not the start of the magic is foreign */
+    write_all(f->path, (const uint8_t *)"abc", 3);
+    expect_load(f->path, 3, SSLRL_EFORMAT, "magic");
+    free(b);
+}
+
+static void test_checksum(void **state)
+{
+    fixture *f = *state;
+    size_t len;
+    uint8_t *b = saved_file(f->path, &len);
+    const size_t where[] = {OFF_WORLD + 3, OFF_META + 20, off_params() + 8 * 40 + 7, len - 5,
+                            len - 1};
+    for (size_t i = 0; i < sizeof where / sizeof where[0]; i++) {
+        b[where[i]] ^= 0x10;
+        write_all(f->path, b, len);
+        expect_load(f->path, 3, SSLRL_ECHECKSUM, "checksum");
+        b[where[i]] ^= 0x10;
+    }
+    write_all(f->path, b, len);
+    sslrl_mlp *m;
+    assert_int_equal(sslrl_weights_load(f->path, 3, 1, &m, NULL, NULL, 0), SSLRL_OK);
+    sslrl_mlp_destroy(m);
+    free(b);
+}
+
+static void test_bad_magic(void **state)
+{
+    fixture *f = *state;
+    size_t len;
+    uint8_t *b = saved_file(f->path, &len);
+    b[0] = 'X';
+    fix_crc(b, len);
+    write_all(f->path, b, len);
+    expect_load(f->path, 3, SSLRL_EFORMAT, "magic");
+    /* a text file */
+    write_all(f->path, (const uint8_t *)"weights: 0.1 0.2 0.3\n", 21);
+    expect_load(f->path, 0, SSLRL_EFORMAT, "magic");
+    free(b);
+}
+
+static void test_version(void **state)
+{
+    fixture *f = *state;
+    size_t len;
+    uint8_t *b = saved_file(f->path, &len);
+    const uint32_t versions[] = {2, 0, 0xFFFFFFFFu};
+    for (size_t i = 0; i < 3; i++) {
+        put_u32_at(b, OFF_VERSION, versions[i]);
+        fix_crc(b, len); /* only the version is wrong */
+        write_all(f->path, b, len);
+        expect_load(f->path, 3, SSLRL_EVERSION, "version");
+    }
+    /* a version-2 file is refused by its version even if it is shorter */
+    write_all(f->path, b, 40);
+    expect_load(f->path, 3, SSLRL_EVERSION, "version");
+    free(b);
+}
+
+static void test_wrong_experiment(void **state)
+{
+    fixture *f = *state;
+    size_t len;
+    uint8_t *b = saved_file(f->path, &len);
+    expect_load(f->path, 1, SSLRL_EMISMATCH, "written for experiment 3, expected 1");
+    expect_load(f->path, 4, SSLRL_EMISMATCH, "expected 4");
+    /* experiment 2 has more state variables than the net has inputs */
+    char text[64];
+    snprintf(text, sizeof text, "%d inputs, experiment 2 needs %d", nf(3), nf(2));
+    put_u32_at(b, OFF_EXPERIMENT, 2);
+    fix_crc(b, len);
+    write_all(f->path, b, len);
+    expect_load(f->path, 0, SSLRL_EMISMATCH, text);
+    expect_load(f->path, 2, SSLRL_EMISMATCH, text);
+    free(b);
+}
+
+/* Contents no trainer could have written, with a valid checksum. */
+static void test_impossible_contents(void **state)
+{
+    fixture *f = *state;
+    size_t len;
+    uint8_t *orig = saved_file(f->path, &len);
+    uint8_t *b = malloc(len + 16);
+    assert_non_null(b);
+    const size_t on = off_norm(), op = off_params(), sc0 = on + 8 * (size_t)nf(3);
+    struct {
+        size_t off;
+        int is_double;
+        double d;
+        uint32_t u;
+        const char *text;
+    } cases[] = {
+        {OFF_EXPERIMENT, 0, 0, 0, "experiment 0"},
+        {OFF_EXPERIMENT, 0, 0, 7, "experiment 7"},
+        {OFF_LAYERS, 0, 0, 1, "layers"},
+        {OFF_LAYERS, 0, 0, 9, "layers"},
+        {OFF_LAYERS, 0, 0, 0xFFFFFFFFu, "layers"},
+        {OFF_SIZES + 4, 0, 0, 0, "units"},
+        {OFF_SIZES + 4, 0, 0, SSLRL_MLP_MAX_WIDTH + 1, "units"},
+        {OFF_SIZES + 12, 0, 0, 2, "units"}, /* output layer of 2 */
+        {OFF_SHAPE, 0, 0, 2, "defense_shape"},
+        {OFF_WORLD + 8, 1, NAN, 0, "field.width"},
+        {OFF_WORLD + 6 * 8 + 4 + 3 * 8, 1, INFINITY, 0, "field.defense_depth"},
+        {OFF_WORLD + 84 + 8 * 8, 1, -INFINITY, 0, "kick_force"},
+        {OFF_META + 16 + 8, 1, NAN, 0, "train.epsilon"},
+        {OFF_META + 8, 0, 0, 0xFFFFFFFFu, "train.episodes"},
+        {on + 8, 1, NAN, 0, "normalisation of input 1"},        /* offset */
+        {sc0, 1, 0.0, 0, "normalisation of input 0"},          /* zero scale */
+        {sc0 + 16, 1, INFINITY, 0, "normalisation of input 2"},
+        {op + 8 * 50, 1, NAN, 0, "parameter 50"},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        memcpy(b, orig, len);
+        if (cases[i].is_double)
+            put_f64_at(b, cases[i].off, cases[i].d);
+        else
+            put_u32_at(b, cases[i].off, cases[i].u);
+        fix_crc(b, len);
+        write_all(f->path, b, len);
+        expect_load(f->path, 0, SSLRL_EFORMAT, cases[i].text);
+    }
+    /* data after the checksum */
+    memcpy(b, orig, len);
+    b[len] = 0;
+    write_all(f->path, b, len + 1);
+    expect_load(f->path, 3, SSLRL_EFORMAT, "after the checksum");
+    free(b);
+    free(orig);
+}
+
+static void test_unreadable(void **state)
+{
+    fixture *f = *state;
+    char missing[192];
+    snprintf(missing, sizeof missing, "%s/missing.sslrlw", f->dir);
+    expect_load(missing, 0, SSLRL_EIO, "cannot open");
+    expect_load(f->dir, 0, SSLRL_EIO, "regular file"); /* a directory */
+    /* far larger than any weights file: refused without reading it */
+    int fd = open(f->path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    assert_true(fd >= 0);
+    assert_int_equal(write(fd, "SSLRLWTS", 8), 8);
+    assert_int_equal(ftruncate(fd, (off_t)65 << 20), 0); /* sparse */
+    close(fd);
+    expect_load(f->path, 0, SSLRL_EFORMAT, "larger");
+}
+
+static void test_load_invalid(void **state)
+{
+    fixture *f = *state;
+    size_t len;
+    free(saved_file(f->path, &len));
+    sslrl_mlp *m = NULL;
+    char err[128];
+    assert_int_equal(sslrl_weights_load(NULL, 0, 1, &m, NULL, err, sizeof err), SSLRL_EINVAL);
+    assert_true(strlen(err) > 0);
+    assert_int_equal(sslrl_weights_load(f->path, 0, 1, NULL, NULL, err, sizeof err), SSLRL_EINVAL);
+    assert_non_null(strstr(err, f->path));
+    assert_int_equal(sslrl_weights_load(f->path, 0, 0, &m, NULL, err, sizeof err), SSLRL_EINVAL);
+    assert_int_equal(sslrl_weights_load(f->path, -1, 1, &m, NULL, err, sizeof err), SSLRL_EINVAL);
+    assert_int_equal(sslrl_weights_load(f->path, 7, 1, &m, NULL, err, sizeof err), SSLRL_EINVAL);
+    assert_null(m);
+    /* a tiny message buffer is filled and terminated, never overrun */
+    char tiny[6];
+    memset(tiny, 'x', sizeof tiny);
+    assert_int_equal(sslrl_weights_load(f->path, 1, 1, &m, NULL, tiny, sizeof tiny),
+                     SSLRL_EMISMATCH);
+    assert_int_equal(strlen(tiny), sizeof tiny - 1);
+    assert_int_equal(sslrl_weights_load(f->path, 1, 1, &m, NULL, tiny, 0), SSLRL_EMISMATCH);
+    assert_int_equal(sslrl_weights_load(f->path, 1, 1, &m, NULL, NULL, 99), SSLRL_EMISMATCH);
+    assert_null(m);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test_setup_teardown(test_round_trip, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_layout, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_save_atomic, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_save_invalid, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_truncated, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_checksum, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_bad_magic, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_version, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_wrong_experiment, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_impossible_contents, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_unreadable, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_load_invalid, setup, teardown),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

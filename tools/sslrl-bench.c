@@ -1,0 +1,119 @@
+/* sslrl-bench: decision latency of the lookahead per experiment and per
+ * regime (ball out of reach, near, touching), on one thread. */
+#include <getopt.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "sslrl/error.h"
+#include "sslrl/skill.h"
+#include "sslrl/weights.h"
+#include "tool_common.h"
+
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : x > y;
+}
+
+/* A test-episode start with the robot at distance d from the ball. */
+static sslrl_state place(const sslrl_experiment *e, const sslrl_world_params *p, sslrl_rng *r, double dmin,
+                         double dmax)
+{
+    const sslrl_field *f = &p->field;
+    for (;;) {
+        sslrl_state s;
+        sslrl_experiment_start(e, p, SSLRL_TEST_SEED_BASE + sslrl_rng_below(r, 1000000), &s);
+        double d = sslrl_rng_range(r, dmin, dmax), a = sslrl_rng_range(r, -M_PI, M_PI);
+        double x = s.ball[0] - d * cos(a), y = s.ball[1] - d * sin(a);
+        if (fabs(x) > f->length / 2 || fabs(y) > f->width / 2 || sslrl_field_in_defense(f, x, y))
+            continue;
+        s.robot[0] = x;
+        s.robot[1] = y;
+        /* Half of the touching states face the ball: the kick is then live. */
+        s.robot[2] = sslrl_rng_uniform(r) < 0.5 ? a : sslrl_rng_range(r, -M_PI, M_PI);
+        return s;
+    }
+}
+
+int main(int argc, char **argv)
+{
+    long n = 2000;
+    const char *wdir = NULL;
+    static const struct option longopts[] = {{"decisions", required_argument, 0, 'n'},
+                                             {"weights", required_argument, 0, 'w'},
+                                             {"help", no_argument, 0, 'h'},
+                                             {0, 0, 0, 0}};
+    int c;
+    while ((c = getopt_long(argc, argv, "n:w:h", longopts, NULL)) != -1) {
+        if (c == 'n') {
+            if (tool_int("--decisions", optarg, 10, 10000000, &n))
+                return 2;
+        } else if (c == 'w') {
+            wdir = optarg;
+        } else {
+            fprintf(c == 'h' ? stdout : stderr,
+                    "usage: sslrl-bench [-n DECISIONS] [-w WEIGHTS_DIR]\n"
+                    "Times sslrl_skill_decide on one thread, per experiment and per regime:\n"
+                    "  far:   robot 0.3-2.0 m from the ball (no action can reach it)\n"
+                    "  near:  robot 0.12-0.25 m from the ball (some actions reach it)\n"
+                    "  touch: robot touching the ball (0-4 mm gap, half of them facing it)\n"
+                    "With -w, the nets are DIR/expN.sslrlw; otherwise untrained 32-32 nets.\n");
+            return c == 'h' ? 0 : 2;
+        }
+    }
+    sslrl_world_params p;
+    sslrl_world_params_default(&p, SSLRL_FIELD_PAPER);
+    double contact = p.robot_radius + p.ball_radius;
+    const struct { const char *name; double lo, hi; } regimes[3] = {
+        {"far", 0.3, 2.0}, {"near", 0.12, 0.25}, {"touch", contact, contact + 0.004}};
+    double *t = malloc(sizeof(double) * (size_t)n);
+    printf("exp regime  decisions  p50_ms  p99_ms  max_ms  mean_rollouts\n");
+    for (int id = 1; id <= 6; id++) {
+        sslrl_experiment e;
+        sslrl_experiment_get(id, &e);
+        sslrl_mlp *net = NULL;
+        int rc;
+        if (wdir) {
+            char path[4096], err[512];
+            snprintf(path, sizeof path, "%s/exp%d.sslrlw", wdir, id);
+            sslrl_weights_meta meta;
+            rc = sslrl_weights_load(path, id, 1, &net, &meta, err, sizeof err);
+            if (rc != SSLRL_OK) {
+                fprintf(stderr, "sslrl-bench: %s\n", err);
+                return 1;
+            }
+        } else {
+            int sizes[4] = {e.n_features, 32, 32, 1};
+            rc = sslrl_mlp_create(4, sizes, 1, 1, &net);
+        }
+        sslrl_skill *k = NULL;
+        if (rc == SSLRL_OK)
+            rc = sslrl_skill_create(&e, &p, net, 0.98, &k);
+        sslrl_mlp_destroy(net);
+        if (rc != SSLRL_OK) {
+            fprintf(stderr, "sslrl-bench: %s\n", sslrl_strerror(rc));
+            return 1;
+        }
+        for (int g = 0; g < 3; g++) {
+            sslrl_rng r;
+            sslrl_rng_seed(&r, (uint64_t)(id * 10 + g));
+            long rollouts = 0;
+            for (long i = 0; i < n; i++) {
+                sslrl_state s = place(&e, &p, &r, regimes[g].lo, regimes[g].hi);
+                sslrl_decision d;
+                double t0 = tool_now();
+                sslrl_skill_decide(k, &s, &d);
+                t[i] = (tool_now() - t0) * 1e3;
+                rollouts += d.n_rollouts;
+            }
+            qsort(t, (size_t)n, sizeof(double), cmp_double);
+            printf("%3d %-6s %10ld %7.3f %7.3f %7.3f %14.1f\n", id, regimes[g].name, n, t[n / 2],
+                   t[(long)(0.99 * (double)(n - 1))], t[n - 1], (double)rollouts / (double)n);
+            fflush(stdout);
+        }
+        sslrl_skill_destroy(k);
+    }
+    free(t);
+    return 0;
+}
