@@ -172,11 +172,13 @@ void sslrl_experiment_features(const sslrl_experiment *e, const sslrl_world_para
 {
     double v[SSLRL_MAX_VARS];
     sslrl_experiment_state_vars(e, p, s, v);
-    x[0] = v[0];
-    x[1] = cos(v[1]);
-    x[2] = sin(v[1]);
-    x[3] = cos(v[2]);
-    x[4] = sin(v[2]);
+    /* The robot's place relative to the ball in the ball-target frame
+     * (-D cos beta, -D sin beta): the kick spot is a point there. */
+    x[0] = -v[0] * cos(v[2]);
+    x[1] = -v[0] * sin(v[2]);
+    x[2] = cos(v[1]);
+    x[3] = sin(v[1]);
+    x[4] = v[0];
     for (int i = 3; i < e->n_vars; i++)
         x[i + 2] = v[i];
 }
@@ -259,7 +261,7 @@ int sslrl_experiment_scripted_action(const sslrl_experiment *e, const sslrl_worl
 void sslrl_experiment_normalisation(const sslrl_experiment *e, double *offset, double *scale)
 {
     for (int i = 0; i < e->n_features; i++) {
-        offset[i] = i == 0 ? 1.0 : 0.0;
+        offset[i] = i == 4 ? 1.0 : 0.0;
         scale[i] = i < 5 ? 1.0 : 1.0 / 1.5;
     }
 }

@@ -20,6 +20,8 @@ struct sslrl_skill {
     double X[SSLRL_MAX_ACTIONS * SSLRL_MAX_FEATURES];
     double y[SSLRL_MAX_ACTIONS];
     int idx[SSLRL_MAX_ACTIONS];
+    int cand[SSLRL_MAX_ACTIONS];
+    double cand_score[SSLRL_MAX_ACTIONS];
     double ball_xy[2 * SSLRL_MAX_SUBSTEPS];
 };
 
@@ -95,6 +97,63 @@ static void fan_out(sslrl_skill *k, const sslrl_state *s, const sslrl_state *bas
         k->next[first + j] = *base;
         sslrl__finish_robot(&k->p, &k->next[first + j], s->robot, &k->cmd[first + j], n);
     }
+}
+
+/* Does a kick from next state s' reach the goal mouth if nothing stops it?
+ * Writes how far (rad) its direction is from the target's. */
+static int kick_candidate(const sslrl_skill *k, const sslrl_state *nx, double *score)
+{
+    const sslrl_field *f = &k->p.field;
+    const double *b = nx->ball, *r = nx->robot;
+    if (nx->kicked || !sslrl_world_ball_at_kicker(&k->p, r, b))
+        return 0;
+    double c = cos(r[2]), gx = f->length / 2;
+    if (c <= 1e-6)
+        return 0;
+    double y = b[1] + sin(r[2]) / c * (gx - b[0]);
+    if (fabs(y) >= f->goal_width / 2)
+        return 0;
+    double t[2];
+    sslrl_experiment_target(&k->e, &k->p, nx, t);
+    *score = fabs(sslrl__wrap(r[2] - atan2(t[1] - b[1], t[0] - b[0])));
+    return 1;
+}
+
+/* For the (at most SSLRL_SKILL_KICK_CHECKS) best-aimed live next states
+ * whose kick could score, follows that kick to its outcome; a scoring one
+ * makes the next state's value 0 (known dynamics, not the net). Returns
+ * the rollouts run. */
+static int kick_checks(sslrl_skill *k, int n_live)
+{
+    int n = 0;
+    for (int i = 0; i < n_live; i++) {
+        int a = k->idx[i];
+        if (kick_candidate(k, &k->next[a], &k->cand_score[n]))
+            k->cand[n++] = a;
+    }
+    int checks = n < SSLRL_SKILL_KICK_CHECKS ? n : SSLRL_SKILL_KICK_CHECKS;
+    const int kick = k->e.n_actions - SSLRL_N_OMEGAS;
+    for (int c = 0; c < checks; c++) {
+        int best = c; /* selection of the c-th best aim, lowest action on ties */
+        for (int j = c + 1; j < n; j++)
+            if (k->cand_score[j] < k->cand_score[best] ||
+                (k->cand_score[j] == k->cand_score[best] && k->cand[j] < k->cand[best]))
+                best = j;
+        int ta = k->cand[c];
+        double ts = k->cand_score[c];
+        k->cand[c] = k->cand[best];
+        k->cand_score[c] = k->cand_score[best];
+        k->cand[best] = ta;
+        k->cand_score[best] = ts;
+        int a = k->cand[c], n1, followed;
+        sslrl_state after;
+        sslrl_world_set_state(k->w, &k->next[a]);
+        sslrl__experiment_step(&k->e, k->w, kick, &n1, &followed);
+        sslrl_world_get_state(k->w, &after);
+        if (after.outcome == SSLRL_OUTCOME_GOAL)
+            k->q[a] = sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
+    }
+    return checks;
 }
 
 int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out)
@@ -178,6 +237,9 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
     const double step_cost = sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
     for (int i = 0; i < n_live; i++)
         k->q[k->idx[i]] = step_cost + k->gamma * k->y[i];
+
+    /* 5. Next states from which a kick would score are worth 0 after them. */
+    rollouts += kick_checks(k, n_live);
 
     int best = 0;
     for (int a = 1; a < n_act; a++)

@@ -56,21 +56,21 @@ _Static_assert(sizeof(sslrl_field) == 11 * sizeof(double),
                "sslrl_field changed: update lib/weights.c and docs/WEIGHTS.md");
 _Static_assert(sizeof(sslrl_world_params) == sizeof(sslrl_field) + 18 * sizeof(double),
                "sslrl_world_params changed: update lib/weights.c and docs/WEIGHTS.md");
-_Static_assert(sizeof(sslrl_train_meta) == 56,
+_Static_assert(sizeof(sslrl_train_meta) == 96,
                "sslrl_train_meta changed: update lib/weights.c and docs/WEIGHTS.md");
 
 /* Byte sizes of the fixed header: magic, version, experiment, world params
  * (6 + 4 doubles and the u32 shape, then 18 doubles), train meta (u64, 2 x
  * i32, 4 doubles, i32), layer count. */
 #define WORLD_BYTES ((N_OF(field_before_shape) + N_OF(field_after_shape) + N_OF(world_doubles)) * 8 + 4)
-#define META_BYTES (8 + 4 + 4 + 4 * 8 + 4)
+#define META_BYTES (8 + 4 + 4 + 4 * 8 + 4 + 4 * 4 + 3 * 8)
 #define OFF_VERSION 8
 #define OFF_EXPERIMENT 12
 #define OFF_WORLD 16
 #define OFF_META (OFF_WORLD + WORLD_BYTES)
 #define OFF_LAYERS (OFF_META + META_BYTES)
 #define FIXED_BYTES (OFF_LAYERS + 4)
-_Static_assert(FIXED_BYTES == 300, "header layout changed: update docs/WEIGHTS.md");
+_Static_assert(FIXED_BYTES == 340, "header layout changed: update docs/WEIGHTS.md");
 
 /* ---- CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320) ---------------- */
 
@@ -213,6 +213,13 @@ static void put_meta(uint8_t **p, const sslrl_train_meta *t)
     put_f64(p, t->epsilon_min);
     put_f64(p, t->lr);
     put_u32(p, (uint32_t)t->replay);
+    put_u32(p, (uint32_t)t->sample);
+    put_u32(p, (uint32_t)t->sweeps);
+    put_u32(p, (uint32_t)t->guide_episodes);
+    put_u32(p, (uint32_t)t->tests);
+    put_f64(p, t->l2);
+    put_f64(p, t->init_value);
+    put_f64(p, t->guide);
 }
 
 /* A u32 read back as the int it was written from. */
@@ -237,6 +244,10 @@ static const char *meta_problem(const sslrl_train_meta *t)
         return "train.epsilon_min";
     if (!isfinite(t->lr))
         return "train.lr";
+    if (t->sample < 0 || t->sweeps < 0 || t->guide_episodes < 0 || t->tests < 0)
+        return "train counts";
+    if (!isfinite(t->l2) || !isfinite(t->init_value) || !isfinite(t->guide))
+        return "train rates";
     if (t->replay < 0)
         return "train.replay";
     return NULL;
@@ -253,6 +264,13 @@ static void get_meta(const uint8_t **p, sslrl_train_meta *t)
     t->epsilon_min = get_f64(p);
     t->lr = get_f64(p);
     t->replay = as_int(get_u32(p));
+    t->sample = as_int(get_u32(p));
+    t->sweeps = as_int(get_u32(p));
+    t->guide_episodes = as_int(get_u32(p));
+    t->tests = as_int(get_u32(p));
+    t->l2 = get_f64(p);
+    t->init_value = get_f64(p);
+    t->guide = get_f64(p);
 }
 
 static int feature_count(int experiment)

@@ -144,12 +144,13 @@ static void test_features_hand_computed(void **st)
     sslrl_experiment_state_vars(&e, &P, &s, x);
     assert_true(fabs(x[3]) < 1e-6 && fabs(x[4] + 1.0) < 1e-6);
     assert_true(fabs(x[5] - 2.0) < 1e-6 && fabs(x[6]) < 1e-6);
-    /* The net's inputs: angles as cosine and sine, velocities as they are. */
+    /* The net's inputs: the robot's place in the ball-target frame, the
+     * heading error as cosine and sine, D, then the velocities. */
     double in[9];
     sslrl_experiment_features(&e, &P, &s, in);
-    assert_true(in[0] == x[0]);
-    assert_true(fabs(in[1] - cos(x[1])) < 1e-15 && fabs(in[2] - sin(x[1])) < 1e-15);
-    assert_true(fabs(in[3] - cos(x[2])) < 1e-15 && fabs(in[4] - sin(x[2])) < 1e-15);
+    assert_true(fabs(in[0]) < 1e-6 && fabs(in[1] - 0.5) < 1e-6); /* 0.5 m left of the aim line */
+    assert_true(fabs(in[2] - cos(x[1])) < 1e-15 && fabs(in[3] - sin(x[1])) < 1e-15);
+    assert_true(in[4] == x[0]);
     assert_true(in[5] == x[3] && in[6] == x[4] && in[7] == x[5] && in[8] == x[6]);
 }
 

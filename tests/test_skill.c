@@ -120,8 +120,19 @@ static void test_q_and_argmin(void **st)
     const sslrl_experiment *e = sslrl_skill_experiment(k);
     sslrl_rng r;
     sslrl_rng_seed(&r, 77);
-    for (int i = 0; i < 10; i++) {
+    int kick_checked = 0;
+    for (int i = 0; i < 40; i++) {
         sslrl_state s = random_state(e, &r, i % 4);
+        if (i % 4 == 0) { /* one step short of a kick: behind the ball, aimed */
+            double t[2], d = P.robot_radius + P.ball_radius + 0.03;
+            sslrl_experiment_target(e, &P, &s, t);
+            double h = atan2(t[1] - s.ball[1], t[0] - s.ball[0]);
+            s.robot[0] = s.ball[0] - d * cos(h);
+            s.robot[1] = s.ball[1] - d * sin(h);
+            s.robot[2] = h;
+            if (sslrl_field_in_defense(&P.field, s.robot[0], s.robot[1]))
+                continue;
+        }
         sslrl_decision d;
         assert_int_equal(sslrl_skill_decide(k, &s, &d), SSLRL_OK);
         const double *q = sslrl_skill_q(k);
@@ -139,12 +150,20 @@ static void test_q_and_argmin(void **st)
                 sslrl_mlp_forward(sslrl_skill_mlp(k), x, &v);
                 expect = 0.01 + 0.98 * v;
             }
-            assert_true(fabs(q[a] - expect) < 1e-12);
+            if (fabs(q[a] - expect) >= 1e-12) {
+                /* Only a kick check may change a value: to 0 after the step. */
+                assert_true(q[a] == 0.01 && !nx[a].outcome);
+                sslrl_state after, from = nx[a];
+                assert_int_equal(sslrl_skill_rollout(k, &from, e->n_actions - 1, &after), SSLRL_OK);
+                assert_int_equal(after.outcome, SSLRL_OUTCOME_GOAL);
+                kick_checked++;
+            }
         }
         sslrl_command c;
         sslrl_experiment_action(e, d.action, &c);
         assert_memory_equal(&c, &d.command, sizeof c);
     }
+    assert_true(kick_checked > 0);
     sslrl_skill_destroy(k);
 }
 

@@ -29,8 +29,8 @@ enum {
     OFF_WORLD = 16,
     OFF_SHAPE = 16 + 6 * 8,
     OFF_META = 244,
-    OFF_LAYERS = 296,
-    OFF_SIZES = 300
+    OFF_LAYERS = 336,
+    OFF_SIZES = 340
 };
 
 typedef struct {
@@ -110,6 +110,13 @@ static void fill_meta(sslrl_weights_meta *m, int experiment)
     m->train.epsilon_min = 0.01;
     m->train.lr = 1e-3 / 3.0;
     m->train.replay = 4000;
+    m->train.sample = 3000;
+    m->train.sweeps = 2;
+    m->train.guide_episodes = 17;
+    m->train.tests = 5;
+    m->train.l2 = 1e-4 / 3.0;
+    m->train.init_value = 0.3;
+    m->train.guide = 0.25;
 }
 
 /* The net's input count an experiment needs. */
@@ -166,6 +173,13 @@ static void assert_meta_equal(const sslrl_weights_meta *a, const sslrl_weights_m
     assert_true(same_bits(ta->epsilon_min, tb->epsilon_min));
     assert_true(same_bits(ta->lr, tb->lr));
     assert_int_equal(ta->replay, tb->replay);
+    assert_int_equal(ta->sample, tb->sample);
+    assert_int_equal(ta->sweeps, tb->sweeps);
+    assert_int_equal(ta->guide_episodes, tb->guide_episodes);
+    assert_int_equal(ta->tests, tb->tests);
+    assert_true(same_bits(ta->l2, tb->l2));
+    assert_true(same_bits(ta->init_value, tb->init_value));
+    assert_true(same_bits(ta->guide, tb->guide));
 }
 
 /* A net with random biases and a non-trivial normalisation. */
@@ -307,7 +321,7 @@ static uint8_t *saved_file(const char *path, size_t *len)
     assert_int_equal(np, 8 * ((size_t)nf(3) + 1) + 6 * 9 + 7);
     sslrl_mlp_destroy(m);
     uint8_t *b = read_all(path, len);
-    /* 300 header + 4 sizes + offsets + scales + params + CRC */
+    /* 340 header + 4 sizes + offsets + scales + params + CRC */
     assert_int_equal(*len, off_params() + 8 * np + 4);
     return b;
 }
@@ -533,7 +547,7 @@ static void test_truncated(void **state)
     fixture *f = *state;
     size_t len;
     uint8_t *b = saved_file(f->path, &len);
-    const size_t cuts[] = {0, 4, 7, 8, 11, 12, 100, 243, 299, 300, 302, 316, 330,
+    const size_t cuts[] = {0, 4, 7, 8, 11, 12, 100, 243, 299, 339, 340, 342, 356, 370,
                            off_params(), off_params() + 300, len - 5, len - 4, len - 1};
     for (size_t i = 0; i < sizeof cuts / sizeof cuts[0]; i++) {
         write_all(f->path, b, cuts[i]);

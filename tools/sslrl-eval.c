@@ -24,6 +24,8 @@ static void usage(FILE *f)
             "      --scripted     evaluate the hand-written baseline instead of a net\n"
             "      --gamma G      discount of the lookahead (default: the file's)\n"
             "      --field NAME   paper | divb | diva (default: the file's field)\n"
+            "      --validation   use the validation seeds (for choosing hyperparameters)\n"
+            "                     instead of the test seeds\n"
             "      --json         one JSON object on stdout instead of text\n"
             "      --episodes-csv FILE  one line per episode (index, seed, outcome, steps, time)\n"
             "  -q, --quiet        no progress on stderr\n");
@@ -32,15 +34,16 @@ static void usage(FILE *f)
 int main(int argc, char **argv)
 {
     long n = 500, first = 0, exp_id = 0;
-    int scripted = 0, json = 0, quiet = 0;
+    int scripted = 0, json = 0, quiet = 0, validation = 0;
     double gamma = 0;
     const char *field_name = NULL, *csv_path = NULL;
-    enum { O_FIRST = 256, O_SCRIPTED, O_GAMMA, O_FIELD, O_JSON, O_CSV };
+    enum { O_FIRST = 256, O_SCRIPTED, O_GAMMA, O_FIELD, O_JSON, O_CSV, O_VALIDATION };
     static const struct option longopts[] = {
         {"episodes", required_argument, 0, 'n'}, {"first", required_argument, 0, O_FIRST},
         {"experiment", required_argument, 0, 'e'}, {"scripted", no_argument, 0, O_SCRIPTED},
         {"gamma", required_argument, 0, O_GAMMA}, {"field", required_argument, 0, O_FIELD},
         {"json", no_argument, 0, O_JSON},         {"episodes-csv", required_argument, 0, O_CSV},
+        {"validation", no_argument, 0, O_VALIDATION},
         {"quiet", no_argument, 0, 'q'},           {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0}};
     int c, bad = 0;
@@ -54,6 +57,7 @@ int main(int argc, char **argv)
         case O_FIELD: field_name = optarg; break;
         case O_JSON: json = 1; break;
         case O_CSV: csv_path = optarg; break;
+        case O_VALIDATION: validation = 1; break;
         case 'q': quiet = 1; break;
         case 'h': usage(stdout); return 0;
         default: bad = 1;
@@ -115,7 +119,7 @@ int main(int argc, char **argv)
     long total_steps = 0;
     double t0 = tool_now(), last = t0;
     for (long i = 0; i < n; i++) {
-        uint64_t seed = SSLRL_TEST_SEED_BASE + (uint64_t)(first + i);
+        uint64_t seed = (validation ? TOOL_VALIDATION_SEED_BASE : SSLRL_TEST_SEED_BASE) + (uint64_t)(first + i);
         sslrl_state fin;
         int steps = 0;
         if (scripted) {

@@ -41,9 +41,10 @@ static void usage(FILE *f)
             "                       stored state with the current net, then train (fitted\n"
             "                       value iteration over the replay; default 0, as the paper)\n"
             "      --threads N      threads for the sweeps (default 2)\n"
-            "      --sample N       add N states drawn over the whole state space (robot 0.11-2 m\n"
-            "                       from the ball, any heading) to the training set for good; the\n"
-            "                       sweeps keep their targets current (default 0)\n"
+            "      --sample N       add N states drawn around the ball (a third anywhere 0.11-2 m\n"
+            "                       away, a third within 0.4 m, a third behind it roughly aimed)\n"
+            "                       to the training set for good; the sweeps keep their targets\n"
+            "                       current (fitted value iteration; default 0)\n"
             "      --curve FILE     write the learning curve as CSV\n"
             "      --field NAME     paper | divb | diva (default paper)\n"
             "  -o, --out FILE       weights file (default weights/expN.sslrlw)\n"
@@ -95,30 +96,50 @@ static void ds_keep_last(dataset *d, int fixed, int m)
     d->n = fixed + m;
 }
 
-/* A state for the fixed sample: an episode start whose robot is put
- * anywhere from touching the ball to 2 m away, facing anywhere, moving at
- * one of the experiment's speeds (moving-ball experiments), with the
- * keeper where its policy would wait. */
-static void sample_state(const sslrl_experiment *e, const sslrl_world_params *p, sslrl_rng *r,
+/* The i-th state of the fixed sample: an episode start whose robot is put
+ * around the ball, in the ball-target frame, from one of three layers in
+ * turn: anywhere 0.11-2 m from the ball facing anywhere; 0.11-0.4 m from
+ * it facing anywhere; in the 0.35 m x 0.2 m box behind the ball facing
+ * within 0.5 rad of the target. Moving-ball experiments also get a random
+ * robot velocity at one of the experiment's speeds; a smarter keeper waits
+ * where its policy takes it. */
+static void sample_state(const sslrl_experiment *e, const sslrl_world_params *p, sslrl_rng *r, long i,
                          sslrl_state *s)
 {
     const sslrl_field *f = &p->field;
+    const double contact = p->robot_radius + p->ball_radius;
     for (;;) {
         sslrl_experiment_start(e, p, sslrl_rng_next(r) % TOOL_CURVE_SEED_BASE, s);
-        double d = sslrl_rng_range(r, p->robot_radius + p->ball_radius, 2.0);
-        double a = sslrl_rng_range(r, -M_PI, M_PI);
-        double x = s->ball[0] + d * cos(a), y = s->ball[1] + d * sin(a);
+        if (e->keeper_mode == SSLRL_KEEPER_SMARTER)
+            sslrl_field_defense_border(f, s->ball[0], s->ball[1], &s->keeper[0], &s->keeper[1]);
+        double t[2];
+        sslrl_experiment_target(e, p, s, t);
+        double th = atan2(t[1] - s->ball[1], t[0] - s->ball[0]);
+        double px, py, h;
+        if (i % 3 == 2) {
+            px = sslrl_rng_range(r, -0.35, -contact);
+            py = sslrl_rng_range(r, -0.1, 0.1);
+            h = sslrl_rng_range(r, -0.5, 0.5);
+            if (px * px + py * py < contact * contact)
+                continue;
+        } else {
+            double d = sslrl_rng_range(r, contact, i % 3 == 0 ? 2.0 : 0.4);
+            double a = sslrl_rng_range(r, -M_PI, M_PI);
+            px = d * cos(a);
+            py = d * sin(a);
+            h = sslrl_rng_range(r, -M_PI, M_PI);
+        }
+        double x = s->ball[0] + px * cos(th) - py * sin(th), y = s->ball[1] + px * sin(th) + py * cos(th);
         if (fabs(x) > f->length / 2 || fabs(y) > f->width / 2 || sslrl_field_in_defense(f, x, y))
             continue;
         s->robot[0] = x;
         s->robot[1] = y;
+        s->robot[2] = atan2(sin(th + h), cos(th + h));
         if (e->moving_ball) {
-            double v = e->speeds[sslrl_rng_below(r, (uint32_t)e->n_speeds)], h = sslrl_rng_range(r, -M_PI, M_PI);
-            s->robot_vel[0] = v * cos(h);
-            s->robot_vel[1] = v * sin(h);
+            double v = e->speeds[sslrl_rng_below(r, (uint32_t)e->n_speeds)], dir = sslrl_rng_range(r, -M_PI, M_PI);
+            s->robot_vel[0] = v * cos(dir);
+            s->robot_vel[1] = v * sin(dir);
         }
-        if (e->keeper_mode == SSLRL_KEEPER_SMARTER)
-            sslrl_field_defense_border(f, s->ball[0], s->ball[1], &s->keeper[0], &s->keeper[1]);
         return;
     }
 }
@@ -353,7 +374,7 @@ int main(int argc, char **argv)
         sslrl_rng_seed(&srng, seed ^ 0xA5A5A5A5ull);
         for (long i = 0; i < n_sample; i++) {
             sslrl_state st;
-            sample_state(&e, &p, &srng, &st);
+            sample_state(&e, &p, &srng, i, &st);
             if (ds_push(&ds, &st, 0.0) != 0) {
                 fprintf(stderr, "sslrl-train: out of memory\n");
                 return 1;
@@ -428,6 +449,13 @@ int main(int argc, char **argv)
     meta.train.epsilon_min = eps1;
     meta.train.lr = lr;
     meta.train.replay = (int)replay;
+    meta.train.sample = (int)n_sample;
+    meta.train.sweeps = (int)sweeps;
+    meta.train.guide_episodes = (int)guide_episodes;
+    meta.train.tests = (int)tests;
+    meta.train.l2 = l2;
+    meta.train.init_value = init_value;
+    meta.train.guide = guide0;
     rc = sslrl_weights_save(out_path, net, &meta);
     if (rc != SSLRL_OK) {
         fprintf(stderr, "sslrl-train: cannot write %s: %s\n", out_path, sslrl_strerror(rc));

@@ -88,5 +88,7 @@ static inline uint64_t tool_train_seed(uint64_t seed, uint64_t i)
     return (z ^ (z >> 31)) % 900000000ull;
 }
 #define TOOL_CURVE_SEED_BASE 900000000ull
+/* Validation episodes (hyperparameter choice): past the learning-curve seeds. */
+#define TOOL_VALIDATION_SEED_BASE 950000000ull
 
 #endif

@@ -61,7 +61,7 @@ typedef struct sslrl_experiment {
     int n_speeds;         /* 2 or 3 */
     int n_actions;        /* n_dirs * n_speeds * 9 + 9 */
     int n_vars;           /* state variables: 3 or 7 */
-    int n_features;       /* net inputs: 5 or 9 (angles as cos, sin) */
+    int n_features;       /* net inputs: 5 or 9 (see sslrl_experiment_features) */
     double speeds[3];
     double omegas[SSLRL_N_OMEGAS];
 } sslrl_experiment;
@@ -93,10 +93,11 @@ void sslrl_experiment_target(const sslrl_experiment *e, const sslrl_world_params
 void sslrl_experiment_state_vars(const sslrl_experiment *e, const sslrl_world_params *p,
                                  const sslrl_state *s, double *x);
 
-/* The net's inputs: the state variables with each angle given as its
- * cosine and sine, so that the value function is continuous where an angle
- * wraps at +-pi: (D, cos alpha, sin alpha, cos beta, sin beta[, vbx, vby,
- * vx, vy]); writes e->n_features doubles. */
+/* The net's inputs: the same state variables, encoded for a smooth value
+ * function: the robot's place relative to the ball in the frame whose x
+ * axis points from the ball to the target (-D cos beta, -D sin beta), the
+ * heading error as (cos alpha, sin alpha), D itself, then the velocities
+ * as they are; writes e->n_features doubles (5 or 9). */
 void sslrl_experiment_features(const sslrl_experiment *e, const sslrl_world_params *p,
                                const sslrl_state *s, double *x);
 
@@ -114,7 +115,7 @@ int sslrl_outcome_is_failure(sslrl_outcome o);
 int sslrl_experiment_step(const sslrl_experiment *e, sslrl_world *w, int a);
 
 /* The input normalisation the trainer gives a new net for experiment e:
- * D - 1 m, cosines and sines as they are, velocities / 1.5 m/s. Writes
+ * D - 1 m, the others as they are, velocities / 1.5 m/s. Writes
  * e->n_features offsets and scales (x_n = (x - offset) * scale). */
 void sslrl_experiment_normalisation(const sslrl_experiment *e, double *offset, double *scale);
 

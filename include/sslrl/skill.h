@@ -5,6 +5,7 @@
  * batched MLP forward over all non-terminal next states, and
  *     q_a = c(s, a, s'_a) + gamma * V(s'_a)     (V = 0 at terminal s'_a)
  *     v   = min_a q_a,   best = argmin_a q_a    (lowest index on ties)
+ * (with one refinement for kicks, below).
  * It is the code both sslrl-train and sslrl-server run.
  *
  * Fast path: the ball's rollout without the agent is computed once; an
@@ -15,6 +16,13 @@
  * whose ball is at the kicker is followed to its outcome once for all nine
  * kick actions. The result equals a full per-action rollout
  * (sslrl_skill_rollout) bit for bit.
+ *
+ * Known dynamics also settle the kick one step ahead: for the (at most
+ * SSLRL_SKILL_KICK_CHECKS) live next states best aimed at the target from
+ * which a kick would cross the goal mouth, the kick is followed to its
+ * outcome; if it scores, V(s'_a) = 0 instead of the net's value. The net
+ * then only has to learn the smooth approach, not the sharp edge of the
+ * kicker's reach.
  *
  * A handle owns its world, a copy of the net and every buffer a decision
  * needs: sslrl_skill_decide() never allocates. One handle per thread.
@@ -33,11 +41,15 @@ extern "C" {
 
 typedef struct sslrl_skill sslrl_skill;
 
+/* Kick rollouts from next states per decision, at most. */
+#define SSLRL_SKILL_KICK_CHECKS 8
+
 typedef struct sslrl_decision {
     int action;            /* argmin_a q_a */
     double value;          /* min_a q_a: the predicted cost-to-go */
     sslrl_command command; /* the command of that action */
-    int n_rollouts;        /* ODE rollouts this decision ran (ghost included) */
+    int n_rollouts;        /* ODE rollouts this decision ran (ghost and
+                              kick checks included) */
 } sslrl_decision;
 
 /* Creates a skill for experiment e (copied) on world parameters p with a

@@ -27,12 +27,19 @@ extern "C" {
 typedef struct sslrl_train_meta {
     uint64_t seed;
     int episodes;
-    int epochs;            /* Adam steps per episode */
+    int epochs;            /* Adam steps per training round */
     double gamma;
     double epsilon;        /* initial exploration rate */
     double epsilon_min;    /* final exploration rate */
     double lr;
     int replay;            /* training examples kept from past episodes, 0 = paper */
+    int sample;            /* fixed sample of states (fitted value iteration), 0 = paper */
+    int sweeps;            /* target refreshes per round, 0 = paper */
+    int guide_episodes;    /* episodes over which the scripted guide fades */
+    int tests;             /* learning-curve test episodes per round */
+    double l2;             /* weight decay */
+    double init_value;     /* the untrained net's output, 0 = random init */
+    double guide;          /* initial probability of a scripted exploratory step */
 } sslrl_train_meta;
 
 typedef struct sslrl_weights_meta {
