@@ -45,6 +45,9 @@ static void usage(FILE *f)
             "                       away, a third within 0.4 m, a third behind it roughly aimed)\n"
             "                       to the training set for good; the sweeps keep their targets\n"
             "                       current (fitted value iteration; default 0)\n"
+            "      --select V       every --select-every rounds (default 3) play V validation\n"
+            "                       episodes and write the net that scored most (default 0:\n"
+            "                       the last net)\n"
             "      --curve FILE     write the learning curve as CSV\n"
             "      --field NAME     paper | divb | diva (default paper)\n"
             "  -o, --out FILE       weights file (default weights/expN.sslrlw)\n"
@@ -238,12 +241,12 @@ int main(int argc, char **argv)
     long exp_id = 0, episodes = 100, epochs = 200, replay = 0, tests = 5;
     uint64_t seed = 1;
     double gamma = 0.98, eps0 = 0.1, eps1 = 0.01, lr = 0.003, init_value = 0.05, guide0 = 0, l2 = 0;
-    long guide_episodes = 0, sweeps = 0, threads = 2, n_sample = 0;
+    long guide_episodes = 0, sweeps = 0, threads = 2, n_sample = 0, select_n = 0, select_every = 3;
     int hidden[SSLRL_MLP_MAX_LAYERS], n_hidden = 2;
     hidden[0] = hidden[1] = 32;
     const char *curve_path = NULL, *out_path = NULL, *field_name = "paper";
     int quiet = 0;
-    enum { O_HIDDEN = 256, O_GAMMA, O_EPS, O_EPSMIN, O_LR, O_EPOCHS, O_REPLAY, O_TESTS, O_CURVE, O_FIELD, O_INIT, O_GUIDE, O_GUIDE_EPS, O_SWEEPS, O_THREADS, O_SAMPLE, O_L2 };
+    enum { O_HIDDEN = 256, O_GAMMA, O_EPS, O_EPSMIN, O_LR, O_EPOCHS, O_REPLAY, O_TESTS, O_CURVE, O_FIELD, O_INIT, O_GUIDE, O_GUIDE_EPS, O_SWEEPS, O_THREADS, O_SAMPLE, O_L2, O_SELECT, O_SELECT_EVERY };
     static const struct option longopts[] = {
         {"experiment", required_argument, 0, 'e'}, {"episodes", required_argument, 0, 'n'},
         {"seed", required_argument, 0, 's'},       {"hidden", required_argument, 0, O_HIDDEN},
@@ -254,7 +257,8 @@ int main(int argc, char **argv)
         {"field", required_argument, 0, O_FIELD},  {"init-value", required_argument, 0, O_INIT},
         {"guide", required_argument, 0, O_GUIDE},  {"guide-episodes", required_argument, 0, O_GUIDE_EPS},
         {"sweeps", required_argument, 0, O_SWEEPS}, {"threads", required_argument, 0, O_THREADS},
-        {"sample", required_argument, 0, O_SAMPLE}, {"l2", required_argument, 0, O_L2},  {"out", required_argument, 0, 'o'},
+        {"sample", required_argument, 0, O_SAMPLE}, {"l2", required_argument, 0, O_L2},
+        {"select", required_argument, 0, O_SELECT}, {"select-every", required_argument, 0, O_SELECT_EVERY},  {"out", required_argument, 0, 'o'},
         {"quiet", no_argument, 0, 'q'},            {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0}};
     int c, bad = 0;
@@ -283,6 +287,8 @@ int main(int argc, char **argv)
         case O_GUIDE_EPS: bad |= tool_int("--guide-episodes", optarg, 0, 1000000, &guide_episodes); break;
         case O_SWEEPS: bad |= tool_int("--sweeps", optarg, 0, 1000, &sweeps); break;
         case O_THREADS: bad |= tool_int("--threads", optarg, 1, 16, &threads); break;
+        case O_SELECT: bad |= tool_int("--select", optarg, 0, 100000, &select_n); break;
+        case O_SELECT_EVERY: bad |= tool_int("--select-every", optarg, 1, 100000, &select_every); break;
         case O_L2: bad |= tool_double("--l2", optarg, 0.0, 1.0, &l2); break;
         case O_SAMPLE: bad |= tool_int("--sample", optarg, 0, 10000000, &n_sample); break;
         case O_INIT: bad |= tool_double("--init-value", optarg, 0.0, 0.999, &init_value); break;
@@ -338,6 +344,13 @@ int main(int argc, char **argv)
         return 1;
     }
     net = sslrl_skill_mlp(k);
+    sslrl_mlp *best = NULL;
+    if (select_n > 0 && sslrl_mlp_clone(net, &best) != SSLRL_OK) {
+        fprintf(stderr, "sslrl-train: out of memory\n");
+        return 1;
+    }
+    int best_goals = -1;
+    long best_round = 0;
     sslrl_skill *workers[16] = {0};
     for (long w = 0; w < threads && sweeps > 0; w++) {
         if ((rc = sslrl_skill_create(&e, &p, net, gamma, &workers[w])) != SSLRL_OK) {
@@ -423,6 +436,24 @@ int main(int argc, char **argv)
             win_pos = (win_pos + 1) % WINDOW;
         }
         double rate = win_n ? (double)win_goals / win_n : 0;
+        if (select_n > 0 && ((ep + 1) % select_every == 0 || ep + 1 == episodes)) {
+            /* Model selection on validation episodes (never the test seeds). */
+            int vg = 0;
+            for (long i = 0; i < select_n; i++) {
+                sslrl_state vf;
+                int vs;
+                sslrl_skill_play(k, TOOL_VALIDATION_SEED_BASE + (uint64_t)i, 0, NULL, NULL, NULL, &vf, &vs);
+                vg += vf.outcome == SSLRL_OUTCOME_GOAL;
+            }
+            if (vg >= best_goals) {
+                best_goals = vg;
+                best_round = ep + 1;
+                sslrl_mlp_copy_params(best, net);
+            }
+            if (!quiet)
+                fprintf(stderr, "  validation after round %ld: %d/%ld goals (best %d, round %ld)\n", ep + 1, vg,
+                        select_n, best_goals, best_round);
+        }
         double cost = 0.01 * (steps - 1) + sslrl_experiment_cost((sslrl_outcome)fin.outcome);
         double el = tool_now() - t0;
         if (!quiet)
@@ -456,7 +487,10 @@ int main(int argc, char **argv)
     meta.train.l2 = l2;
     meta.train.init_value = init_value;
     meta.train.guide = guide0;
-    rc = sslrl_weights_save(out_path, net, &meta);
+    if (select_n > 0)
+        fprintf(stderr, "sslrl-train: keeping the net of round %ld (%d/%ld validation goals)\n", best_round,
+                best_goals, select_n);
+    rc = sslrl_weights_save(out_path, select_n > 0 ? best : net, &meta);
     if (rc != SSLRL_OK) {
         fprintf(stderr, "sslrl-train: cannot write %s: %s\n", out_path, sslrl_strerror(rc));
         return 1;
@@ -465,6 +499,7 @@ int main(int argc, char **argv)
     free(ds.X);
     free(ds.t);
     free(ds.s);
+    sslrl_mlp_destroy(best);
     for (long w = 0; w < threads; w++)
         sslrl_skill_destroy(workers[w]);
     sslrl_skill_destroy(k);

@@ -1,0 +1,131 @@
+/* sslrl-train and sslrl-eval as a user runs them: a short training run
+ * learns, the same arguments give the same file, bad files are refused. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include <cmocka.h>
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+static char dir[64];
+static const char *bin;
+
+static int setup(void **st)
+{
+    (void)st;
+    const char *b = getenv("SSLRL_BUILD");
+    static char path[512];
+    snprintf(path, sizeof path, "%s/bin", b ? b : "build");
+    bin = path;
+    strcpy(dir, "/tmp/sslrl-train-test.XXXXXX");
+    return mkdtemp(dir) ? 0 : -1;
+}
+
+static int teardown(void **st)
+{
+    (void)st;
+    char cmd[256];
+    snprintf(cmd, sizeof cmd, "rm -rf %s", dir);
+    return system(cmd) == 0 ? 0 : -1;
+}
+
+/* Runs a shell command; returns its exit status. */
+static int run(const char *fmt, ...)
+{
+    char cmd[2048];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(cmd, sizeof cmd, fmt, ap);
+    va_end(ap);
+    int rc = system(cmd);
+    return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+/* The "goals" of an sslrl-eval --json output file, or -1. */
+static int goals_of(const char *path)
+{
+    FILE *f = fopen(path, "r");
+    if (!f)
+        return -1;
+    char buf[4096];
+    size_t n = fread(buf, 1, sizeof buf - 1, f);
+    fclose(f);
+    buf[n] = 0;
+    const char *g = strstr(buf, "\"goals\": ");
+    return g ? atoi(g + 9) : -1;
+}
+
+static const char *TINY = "-e 1 --gamma 1 --sample 3000 --replay 3000 --sweeps 1 --threads 2 --epochs 300 "
+                          "--init-value 0.3 --tests 0 --epsilon 0.3 --epsilon-min 0.05 -q";
+
+static void test_training_learns(void **st)
+{
+    (void)st;
+    /* The untrained net (no Adam step) against six rounds of training.
+     * Behaviour, not memory safety: the sanitized pass skips it (10x slower). */
+    if (getenv("SSLRL_SANITIZED")) {
+        skip();
+    }
+    assert_int_equal(run("%s/sslrl-train %s -n 1 --epochs 0 --seed 1 -o %s/untrained.sslrlw 2>/dev/null",
+                         bin, TINY, dir), 0);
+    assert_int_equal(run("%s/sslrl-train %s -n 6 --seed 1 -o %s/trained.sslrlw 2>/dev/null", bin, TINY, dir), 0);
+    assert_int_equal(run("%s/sslrl-eval --validation -n 30 --json -q %s/untrained.sslrlw > %s/u.json", bin, dir, dir), 0);
+    assert_int_equal(run("%s/sslrl-eval --validation -n 30 --json -q %s/trained.sslrlw > %s/t.json", bin, dir, dir), 0);
+    char u[128], t[128];
+    snprintf(u, sizeof u, "%s/u.json", dir);
+    snprintf(t, sizeof t, "%s/t.json", dir);
+    int gu = goals_of(u), gt = goals_of(t);
+    print_message("untrained %d/30 goals, trained %d/30 goals\n", gu, gt);
+    assert_true(gu >= 0 && gt >= 0);
+    assert_true(gt >= gu + 6);
+}
+
+static void test_same_seed_same_file(void **st)
+{
+    (void)st;
+    const char *small = "-e 3 --sample 60 --replay 60 --sweeps 1 --threads 2 --epochs 20 --tests 1 -q -n 2";
+    assert_int_equal(run("%s/sslrl-train %s --seed 3 -o %s/a.sslrlw --curve %s/a.csv 2>/dev/null", bin, small, dir, dir), 0);
+    assert_int_equal(run("%s/sslrl-train %s --seed 3 --threads 1 -o %s/b.sslrlw --curve %s/b.csv 2>/dev/null", bin,
+                         small, dir, dir), 0);
+    assert_int_equal(run("%s/sslrl-train %s --seed 4 -o %s/c.sslrlw 2>/dev/null", bin, small, dir), 0);
+    assert_int_equal(run("cmp -s %s/a.sslrlw %s/b.sslrlw", dir, dir), 0); /* threads change nothing */
+    assert_int_not_equal(run("cmp -s %s/a.sslrlw %s/c.sslrlw", dir, dir), 0);
+    /* The curve has a header and one line per round. */
+    assert_int_equal(run("test $(wc -l < %s/a.csv) -eq 3 && head -1 %s/a.csv | grep -q '^episode,steps,outcome'",
+                         dir, dir), 0);
+}
+
+static void test_bad_arguments_and_files(void **st)
+{
+    (void)st;
+    assert_int_equal(run("%s/sslrl-train -n 2 2>/dev/null", bin), 2);           /* no experiment */
+    assert_int_equal(run("%s/sslrl-train -e 7 2>/dev/null", bin), 2);           /* no such experiment */
+    assert_int_equal(run("%s/sslrl-train -e 1 --gamma 2 2>/dev/null", bin), 2); /* out of range */
+    assert_int_equal(run("%s/sslrl-train -e 1 --hidden 3,x 2>/dev/null", bin), 2);
+    assert_int_equal(run("%s/sslrl-train -e 1 -n 1 --epochs 1 -q -o /nonexistent/dir/x.sslrlw 2>/dev/null", bin), 1);
+    assert_int_equal(run("%s/sslrl-eval 2>/dev/null", bin), 2);
+    assert_int_equal(run("%s/sslrl-eval %s/missing.sslrlw 2>%s/err.txt", bin, dir, dir), 1);
+    assert_int_equal(run("grep -q missing.sslrlw %s/err.txt", dir), 0);
+    /* A file cut short, and a file of another experiment. */
+    assert_int_equal(run("%s/sslrl-train -e 2 -n 1 --epochs 1 --tests 0 -q -o %s/e2.sslrlw 2>/dev/null", bin, dir), 0);
+    assert_int_equal(run("head -c 100 %s/e2.sslrlw > %s/cut.sslrlw", dir, dir), 0);
+    assert_int_equal(run("%s/sslrl-eval -n 1 %s/cut.sslrlw 2>%s/err.txt", bin, dir, dir), 1);
+    assert_int_equal(run("grep -q truncated %s/err.txt", dir), 0);
+    assert_int_equal(run("%s/sslrl-eval -e 1 -n 1 %s/e2.sslrlw 2>%s/err.txt", bin, dir, dir), 1);
+    assert_int_equal(run("grep -q 'experiment 2' %s/err.txt", dir), 0);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_training_learns),
+        cmocka_unit_test(test_same_seed_same_file),
+        cmocka_unit_test(test_bad_arguments_and_files),
+    };
+    return cmocka_run_group_tests(tests, setup, teardown);
+}
