@@ -1,0 +1,724 @@
+/* sslrl-server: the learned shooting skills over LCM (DESIGN.md section 6).
+ *
+ * --threads decision threads (the main one included), each with its own
+ * skill handles, share the work as leader and followers: one thread, the
+ * leader, waits on the LCM descriptor; the others sleep on their own
+ * eventfd. The leader takes what LCM has queued (bounded per turn) into
+ * per-robot slots and, before it starts deciding, hands the leadership to
+ * an idle follower, so a request that arrives meanwhile is taken at once
+ * and only one thread wakes per message. A request that decodes is
+ * validated at once; a valid one goes into its robot's single slot, and a
+ * slot already full is answered SUPERSEDED first: requests of one robot
+ * are answered newest first and memory stays fixed. Slots are decided
+ * oldest arrival first, and never two of one robot at a time, so a
+ * robot's replies leave in order. The main thread also reads a signalfd
+ * (SIGINT, SIGTERM, SIGHUP) and publishes the counters once a period.
+ */
+#include <errno.h>
+#include <getopt.h>
+#include <lcm/lcm.h>
+#include <math.h>
+#include <poll.h>
+#include <pthread.h>
+#include <signal.h>
+#include <stdatomic.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/eventfd.h>
+#include <sys/signalfd.h>
+#include <sys/time.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "service.h"
+#include "sslrl/error.h"
+#include "sslrl_server_stats_t.h"
+#include "sslrl_skill_reply_t.h"
+#include "sslrl_skill_request_t.h"
+#include "stats.h"
+
+#define MAX_THREADS 8
+#define MAX_ROBOTS_LIMIT 1024
+#define MAX_PATHS 64
+#define DRAIN_MAX 256         /* messages taken from LCM between two decisions */
+#define LCM_QUEUE_CAPACITY 512
+
+typedef struct options {
+    const char *request_url, *reply_url;
+    const char *request_channel, *reply_channel, *stats_channel;
+    const char *field_name;
+    sslrl_field field;
+    int max_robots;
+    double deadline_ms;
+    int threads;
+    double stats_period;
+    int verbose;
+    const char *paths[MAX_PATHS];
+    int n_paths;
+} options;
+
+typedef struct slot {
+    int pending;           /* a job waits here */
+    int in_flight;         /* a thread is deciding for this robot */
+    srv_job job;
+    uint64_t arrival_ns;
+} slot;
+
+struct server;
+
+typedef struct worker {
+    struct server *srv;
+    int index;             /* 0 = the main thread; also its skill handles */
+    int wake_fd;           /* eventfd: you lead now, or quit */
+    int idle;              /* waiting as a follower (lead_mu) */
+    pthread_t thread;
+} worker;
+
+typedef struct server {
+    options o;
+    lcm_t *rx, *tx;
+    srv_skillset *set;     /* swapped only with rx_mu held and nothing in flight */
+    worker workers[MAX_THREADS];
+    int n_workers;
+    pthread_mutex_t lead_mu; /* leader, workers[].idle */
+    int leader;            /* index of the leading worker, -1 for none */
+    atomic_int quit;
+    uint64_t deadline_ns;
+    uint64_t start_ns;
+    /* Lock order: rx_mu, then slots_mu or mu (never both of those). */
+    pthread_mutex_t rx_mu;    /* one thread at a time in lcm_handle */
+    pthread_mutex_t slots_mu; /* slots, n_in_flight, paused */
+    pthread_cond_t idle_cv;   /* n_in_flight dropped to 0 */
+    slot *slots;
+    int n_in_flight;
+    int paused;
+    pthread_mutex_t mu;    /* tx publishing and the counters */
+    srv_counters counters;
+    int64_t last_requests;
+    atomic_int internal_logged;
+} server;
+
+/* ---- clocks ----------------------------------------------------------------- */
+
+static uint64_t mono_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (uint64_t)ts.tv_sec * 1000000000ull + (uint64_t)ts.tv_nsec;
+}
+
+static int64_t wall_us(void)
+{
+    struct timeval tv;
+    gettimeofday(&tv, NULL);
+    return (int64_t)tv.tv_sec * 1000000 + tv.tv_usec;
+}
+
+/* The monotonic time at which LCM's receive thread got the message: its
+ * age by the wall clock (recv_utime), clamped to [0, 1 s] against clock
+ * steps, subtracted from now. */
+static uint64_t arrival_of(const lcm_recv_buf_t *rb)
+{
+    uint64_t now = mono_ns();
+    int64_t age_us = wall_us() - rb->recv_utime;
+    if (age_us < 0)
+        age_us = 0;
+    if (age_us > 1000000)
+        age_us = 1000000;
+    uint64_t age = (uint64_t)age_us * 1000u;
+    return age < now ? now - age : now;
+}
+
+/* ---- replies ------------------------------------------------------------------ */
+
+/* Publishes a reply and counts it. compute_ns > 0 also counts a decision. */
+static void send_reply(server *srv, const sslrl_skill_reply_t *rp, uint64_t arrival_ns,
+                       uint64_t compute_ns)
+{
+    uint8_t buf[256];
+    int n = sslrl_skill_reply_t_encode(buf, 0, (int)sizeof buf, rp);
+    pthread_mutex_lock(&srv->mu);
+    if (n > 0)
+        lcm_publish(srv->tx, srv->o.reply_channel, buf, (unsigned)n);
+    uint64_t now = mono_ns();
+    srv_counters_reply(&srv->counters, rp->status, now > arrival_ns ? now - arrival_ns : 0);
+    if (compute_ns)
+        srv_hist_add(&srv->counters.compute, compute_ns);
+    pthread_mutex_unlock(&srv->mu);
+}
+
+static void reply_status(server *srv, const srv_job *j, int status, uint64_t arrival_ns)
+{
+    sslrl_skill_reply_t rp;
+    srv_reply_init(&rp, j->seq, j->timestamp_us, j->robot_id, j->skill, status);
+    send_reply(srv, &rp, arrival_ns, 0);
+}
+
+static int32_t us_of(uint64_t ns)
+{
+    uint64_t us = ns / 1000u;
+    return us > INT32_MAX ? INT32_MAX : (int32_t)us;
+}
+
+/* Decides one job on skill handles `worker` and publishes the reply. */
+static void decide_and_reply(server *srv, int worker, const srv_job *j, uint64_t arrival_ns)
+{
+    sslrl_skill_reply_t rp;
+    uint64_t t0 = mono_ns();
+    uint64_t deadline = arrival_ns + srv->deadline_ns;
+    srv_reply_init(&rp, j->seq, j->timestamp_us, j->robot_id, j->skill, SRV_OK);
+    rp.queue_us = us_of(t0 > arrival_ns ? t0 - arrival_ns : 0);
+    if (t0 > deadline) {
+        rp.status = SRV_DEADLINE;
+        send_reply(srv, &rp, arrival_ns, 0);
+        return;
+    }
+    sslrl_skill *k = srv_skillset_skill(srv->set, j->skill, worker);
+    if (!k) { /* its weights went away in a reload */
+        rp.status = SRV_UNKNOWN_SKILL;
+        send_reply(srv, &rp, arrival_ns, 0);
+        return;
+    }
+    sslrl_decision d;
+    int rc = sslrl_skill_decide(k, &j->state, &d);
+    uint64_t t1 = mono_ns();
+    rp.compute_us = us_of(t1 - t0);
+    if (rc != SSLRL_OK) {
+        rp.status = SRV_INTERNAL;
+        if (atomic_fetch_add(&srv->internal_logged, 1) == 0)
+            fprintf(stderr, "sslrl-server: the lookahead refused a validated state: %s\n",
+                    sslrl_strerror(rc));
+    } else {
+        srv_reply_set_decision(&rp, &d, srv_skillset_params(srv->set, j->skill));
+        if (t1 > deadline)
+            rp.status = SRV_LATE;
+    }
+    send_reply(srv, &rp, arrival_ns, t1 > t0 ? t1 - t0 : 1);
+}
+
+/* ---- requests ----------------------------------------------------------------- */
+
+static void on_request(const lcm_recv_buf_t *rb, const char *channel, void *user)
+{
+    (void)channel;
+    server *srv = user;
+    uint64_t arrival = arrival_of(rb);
+    sslrl_skill_request_t rq;
+    int n = sslrl_skill_request_t_decode(rb->data, 0, (int)rb->data_size, &rq);
+    if (n < 0 || (uint32_t)n != rb->data_size) {
+        if (n >= 0)
+            sslrl_skill_request_t_decode_cleanup(&rq);
+        pthread_mutex_lock(&srv->mu);
+        srv->counters.decode_errors++;
+        pthread_mutex_unlock(&srv->mu);
+        return;
+    }
+    pthread_mutex_lock(&srv->mu);
+    srv->counters.requests++;
+    pthread_mutex_unlock(&srv->mu);
+
+    srv_job job;
+    int status = srv_request_to_job(&rq, srv->set, srv->o.max_robots, &job);
+    sslrl_skill_request_t_decode_cleanup(&rq);
+    if (status != SRV_OK) {
+        sslrl_skill_reply_t rp;
+        srv_reply_init(&rp, rq.seq, rq.timestamp_us, rq.robot_id, rq.skill, status);
+        send_reply(srv, &rp, arrival, 0);
+        return;
+    }
+    srv_job old;
+    uint64_t old_arrival = 0;
+    pthread_mutex_lock(&srv->slots_mu);
+    slot *s = &srv->slots[job.robot_id];
+    int superseded = s->pending;
+    if (superseded) {
+        old = s->job;
+        old_arrival = s->arrival_ns;
+    }
+    s->job = job;
+    s->arrival_ns = arrival;
+    s->pending = 1;
+    pthread_mutex_unlock(&srv->slots_mu);
+    if (superseded)
+        reply_status(srv, &old, SRV_SUPERSEDED, old_arrival);
+}
+
+/* Takes what LCM has queued, without blocking on the network. */
+static void drain(server *srv)
+{
+    pthread_mutex_lock(&srv->rx_mu);
+    for (int i = 0; i < DRAIN_MAX; i++)
+        if (lcm_handle_timeout(srv->rx, 0) <= 0)
+            break;
+    pthread_mutex_unlock(&srv->rx_mu);
+}
+
+/* Takes the waiting job with the oldest arrival whose robot no thread is
+ * deciding. Returns 1 and the job, or 0 if there is none. */
+static int take_job(server *srv, srv_job *job, uint64_t *arrival)
+{
+    pthread_mutex_lock(&srv->slots_mu);
+    slot *best = NULL;
+    if (!srv->paused) {
+        for (int r = 0; r < srv->o.max_robots; r++) {
+            slot *s = &srv->slots[r];
+            if (s->pending && !s->in_flight && (!best || s->arrival_ns < best->arrival_ns))
+                best = s;
+        }
+    }
+    if (best) {
+        best->pending = 0;
+        best->in_flight = 1;
+        srv->n_in_flight++;
+        *job = best->job;
+        *arrival = best->arrival_ns;
+    }
+    pthread_mutex_unlock(&srv->slots_mu);
+    return best != NULL;
+}
+
+static void finish_job(server *srv, int robot)
+{
+    pthread_mutex_lock(&srv->slots_mu);
+    srv->slots[robot].in_flight = 0;
+    if (--srv->n_in_flight == 0)
+        pthread_cond_broadcast(&srv->idle_cv);
+    pthread_mutex_unlock(&srv->slots_mu);
+}
+
+/* ---- leader and followers ---------------------------------------------------- */
+
+static void wake(worker *w)
+{
+    uint64_t one = 1;
+    if (write(w->wake_fd, &one, sizeof one) < 0) {
+        /* EAGAIN: it is being woken already */
+    }
+}
+
+/* Makes w the leader if there is none; returns whether w leads. */
+static int try_lead(server *srv, worker *w)
+{
+    pthread_mutex_lock(&srv->lead_mu);
+    if (srv->leader < 0)
+        srv->leader = w->index;
+    int lead = srv->leader == w->index;
+    w->idle = !lead;
+    pthread_mutex_unlock(&srv->lead_mu);
+    return lead;
+}
+
+/* w is about to decide (or to leave): if it leads, an idle follower leads
+ * from now on (or, if every thread is busy, the first to finish). */
+static void hand_over(server *srv, worker *w)
+{
+    worker *next = NULL;
+    pthread_mutex_lock(&srv->lead_mu);
+    w->idle = 0;
+    if (srv->leader == w->index) {
+        srv->leader = -1;
+        for (int i = 0; i < srv->n_workers && !next; i++) {
+            worker *f = &srv->workers[(w->index + 1 + i) % srv->n_workers];
+            if (f != w && f->idle) {
+                next = f;
+                f->idle = 0;
+                srv->leader = f->index;
+            }
+        }
+    }
+    pthread_mutex_unlock(&srv->lead_mu);
+    if (next)
+        wake(next);
+}
+
+/* One turn of a decision thread: decide a waiting robot if there is one,
+ * else wait (as the leader on LCM, as a follower on wake_fd; the main
+ * thread also on sig_fd) up to timeout_ms. Returns poll's result for
+ * sig_fd: 1 if it is readable. */
+static int turn(server *srv, worker *w, int sig_fd, int timeout_ms)
+{
+    int lead = try_lead(srv, w);
+    if (lead)
+        drain(srv);
+    srv_job job;
+    uint64_t arrival;
+    if (take_job(srv, &job, &arrival)) {
+        hand_over(srv, w);
+        decide_and_reply(srv, w->index, &job, arrival);
+        finish_job(srv, job.robot_id);
+        return 0;
+    }
+    struct pollfd fds[3];
+    int n = 0;
+    fds[n++] = (struct pollfd){w->wake_fd, POLLIN, 0};
+    if (lead)
+        fds[n++] = (struct pollfd){lcm_get_fileno(srv->rx), POLLIN, 0};
+    int sig_at = -1;
+    if (sig_fd >= 0) {
+        sig_at = n;
+        fds[n++] = (struct pollfd){sig_fd, POLLIN, 0};
+    }
+    if (poll(fds, (nfds_t)n, timeout_ms) <= 0)
+        return 0;
+    if (fds[0].revents & POLLIN) {
+        uint64_t v;
+        if (read(w->wake_fd, &v, sizeof v) < 0) {
+            /* EAGAIN: nothing to clear */
+        }
+    }
+    return sig_at >= 0 && (fds[sig_at].revents & POLLIN);
+}
+
+/* Decides everything that waits (used at exit, all other threads gone). */
+static void finish_all(server *srv, worker *w)
+{
+    drain(srv);
+    srv_job job;
+    uint64_t arrival;
+    while (take_job(srv, &job, &arrival)) {
+        decide_and_reply(srv, w->index, &job, arrival);
+        finish_job(srv, job.robot_id);
+    }
+}
+
+static void *helper_main(void *arg)
+{
+    worker *w = arg;
+    server *srv = w->srv;
+    while (!atomic_load(&srv->quit))
+        turn(srv, w, -1, 200);
+    /* Leave the leadership to someone who is still there. */
+    hand_over(srv, w);
+    sslrl_world_thread_cleanup();
+    return NULL;
+}
+
+/* ---- stats, reload -------------------------------------------------------------- */
+
+static void report(server *srv, int always)
+{
+    sslrl_server_stats_t m;
+    int64_t by_status[SRV_N_STATUS];
+    uint64_t now = mono_ns();
+    double up = (now - srv->start_ns) / 1e9;
+    pthread_mutex_lock(&srv->mu);
+    srv_counters_message(&srv->counters, wall_us(), (int64_t)((now - srv->start_ns) / 1000u),
+                         srv_skillset_mask(srv->set), by_status, &m);
+    sslrl_server_stats_t_publish(srv->tx, srv->o.stats_channel, &m);
+    int active = srv->counters.requests != srv->last_requests;
+    if (always || active)
+        srv_counters_print_line(&srv->counters, up, stderr);
+    srv->last_requests = srv->counters.requests;
+    srv_hist_clear(&srv->counters.latency_last);
+    pthread_mutex_unlock(&srv->mu);
+}
+
+static void reload(server *srv)
+{
+    char err[1024] = "";
+    srv_skillset *fresh = NULL;
+    fprintf(stderr, "sslrl-server: SIGHUP: reloading weights\n");
+    int rc = srv_skillset_load(srv->o.paths, srv->o.n_paths, &srv->o.field, srv->n_workers,
+                               stderr, &fresh, err, sizeof err);
+    pthread_mutex_lock(&srv->mu);
+    if (rc != SSLRL_OK)
+        srv->counters.reload_failures++;
+    else
+        srv->counters.reloads++;
+    pthread_mutex_unlock(&srv->mu);
+    if (rc != SSLRL_OK) {
+        fprintf(stderr, "sslrl-server: reload refused, the old weights keep running: %s\n", err);
+        return;
+    }
+    /* Swap with no drain running (rx_mu) and no decision in flight. */
+    pthread_mutex_lock(&srv->rx_mu);
+    pthread_mutex_lock(&srv->slots_mu);
+    srv->paused = 1;
+    while (srv->n_in_flight)
+        pthread_cond_wait(&srv->idle_cv, &srv->slots_mu);
+    srv_skillset *old = srv->set;
+    srv->set = fresh;
+    srv->paused = 0;
+    pthread_mutex_unlock(&srv->slots_mu);
+    pthread_mutex_unlock(&srv->rx_mu);
+    srv_skillset_destroy(old);
+    fprintf(stderr, "sslrl-server: reloaded %d weights files (skills mask 0x%02x)\n",
+            srv_skillset_count(fresh), srv_skillset_mask(fresh));
+}
+
+/* ---- command line ----------------------------------------------------------------- */
+
+static void usage(FILE *out)
+{
+    fprintf(out,
+            "usage: sslrl-server [options] [WEIGHTS...]\n"
+            "  WEIGHTS                weights files or directories of *.sslrlw (default: weights/)\n"
+            "  --field NAME           field preset: paper, divb, diva (default paper); every\n"
+            "                         weights file must have been trained on it\n"
+            "  --request-url URL      LCM URL the requests arrive on\n"
+            "                         (default udpm://239.255.76.67:7667?ttl=0)\n"
+            "  --reply-url URL        LCM URL replies and stats are published on\n"
+            "                         (default udpm://239.255.76.67:7668?ttl=0)\n"
+            "  --url URL              one URL for both (slower: see docs/SERVER.md)\n"
+            "  --request-channel CH   (default SSLRL_REQUEST)\n"
+            "  --reply-channel CH     (default SSLRL_REPLY)\n"
+            "  --stats-channel CH     (default SSLRL_STATS)\n"
+            "  --max-robots N         robot ids 0..N-1 are served (default 16)\n"
+            "  --deadline-ms MS       answer DEADLINE / LATE after this long (default 16)\n"
+            "  --threads N            decision threads (default 2)\n"
+            "  --stats-period S       seconds between stats messages (default 1)\n"
+            "  --verbose              print the counters every period even when idle\n"
+            "Signals: SIGHUP reloads the weights (a bad file keeps the old ones),\n"
+            "SIGINT / SIGTERM stop cleanly. See docs/SERVER.md.\n");
+}
+
+static int parse_int(const char *s, int lo, int hi, int *out)
+{
+    char *end;
+    errno = 0;
+    long v = strtol(s, &end, 10);
+    if (errno || end == s || *end || v < lo || v > hi)
+        return -1;
+    *out = (int)v;
+    return 0;
+}
+
+static int parse_double(const char *s, double lo, double hi, double *out)
+{
+    char *end;
+    errno = 0;
+    double v = strtod(s, &end);
+    if (errno || end == s || *end || !(v >= lo && v <= hi))
+        return -1;
+    *out = v;
+    return 0;
+}
+
+/* Returns 0 to run, 1 for --help, -1 on a usage error (already printed). */
+static int parse_args(int argc, char **argv, options *o)
+{
+    enum { O_FIELD = 256, O_RQ_URL, O_RP_URL, O_URL, O_RQ_CH, O_RP_CH, O_ST_CH, O_ROBOTS,
+           O_DEADLINE, O_THREADS, O_PERIOD, O_VERBOSE, O_HELP };
+    static const struct option longopts[] = {
+        {"field", required_argument, 0, O_FIELD},
+        {"request-url", required_argument, 0, O_RQ_URL},
+        {"reply-url", required_argument, 0, O_RP_URL},
+        {"url", required_argument, 0, O_URL},
+        {"request-channel", required_argument, 0, O_RQ_CH},
+        {"reply-channel", required_argument, 0, O_RP_CH},
+        {"stats-channel", required_argument, 0, O_ST_CH},
+        {"max-robots", required_argument, 0, O_ROBOTS},
+        {"deadline-ms", required_argument, 0, O_DEADLINE},
+        {"threads", required_argument, 0, O_THREADS},
+        {"stats-period", required_argument, 0, O_PERIOD},
+        {"verbose", no_argument, 0, O_VERBOSE},
+        {"help", no_argument, 0, O_HELP},
+        {0, 0, 0, 0}};
+    memset(o, 0, sizeof *o);
+    o->request_url = "udpm://239.255.76.67:7667?ttl=0";
+    o->reply_url = "udpm://239.255.76.67:7668?ttl=0";
+    o->request_channel = "SSLRL_REQUEST";
+    o->reply_channel = "SSLRL_REPLY";
+    o->stats_channel = "SSLRL_STATS";
+    o->field_name = "paper";
+    o->max_robots = 16;
+    o->deadline_ms = 16;
+    o->threads = 2;
+    o->stats_period = 1;
+    int c, bad = 0;
+    opterr = 0;
+    while (!bad && (c = getopt_long(argc, argv, "hv", longopts, NULL)) != -1) {
+        switch (c) {
+        case O_FIELD: o->field_name = optarg; break;
+        case O_RQ_URL: o->request_url = optarg; break;
+        case O_RP_URL: o->reply_url = optarg; break;
+        case O_URL: o->request_url = o->reply_url = optarg; break;
+        case O_RQ_CH: o->request_channel = optarg; break;
+        case O_RP_CH: o->reply_channel = optarg; break;
+        case O_ST_CH: o->stats_channel = optarg; break;
+        case O_ROBOTS:
+            if (parse_int(optarg, 1, MAX_ROBOTS_LIMIT, &o->max_robots))
+                bad = fprintf(stderr, "sslrl-server: --max-robots wants 1..%d\n",
+                              MAX_ROBOTS_LIMIT);
+            break;
+        case O_DEADLINE:
+            if (parse_double(optarg, 0.001, 10000, &o->deadline_ms))
+                bad = fprintf(stderr, "sslrl-server: --deadline-ms wants 0.001..10000\n");
+            break;
+        case O_THREADS:
+            if (parse_int(optarg, 1, MAX_THREADS, &o->threads))
+                bad = fprintf(stderr, "sslrl-server: --threads wants 1..%d\n", MAX_THREADS);
+            break;
+        case O_PERIOD:
+            if (parse_double(optarg, 0.01, 3600, &o->stats_period))
+                bad = fprintf(stderr, "sslrl-server: --stats-period wants 0.01..3600\n");
+            break;
+        case 'v':
+        case O_VERBOSE: o->verbose = 1; break;
+        case 'h':
+        case O_HELP: usage(stdout); return 1;
+        default:
+            bad = fprintf(stderr, "sslrl-server: unknown option '%s'\n", argv[optind - 1]);
+        }
+    }
+    if (bad) {
+        usage(stderr);
+        return -1;
+    }
+    sslrl_field_preset preset;
+    if (sslrl_field_preset_parse(o->field_name, &preset) != SSLRL_OK ||
+        sslrl_field_preset_get(preset, &o->field) != SSLRL_OK) {
+        fprintf(stderr, "sslrl-server: unknown field '%s' (paper, divb or diva)\n", o->field_name);
+        return -1;
+    }
+    for (int i = optind; i < argc; i++) {
+        if (o->n_paths >= MAX_PATHS) {
+            fprintf(stderr, "sslrl-server: more than %d weights paths\n", MAX_PATHS);
+            return -1;
+        }
+        o->paths[o->n_paths++] = argv[i];
+    }
+    if (!o->n_paths)
+        o->paths[o->n_paths++] = "weights";
+    return 0;
+}
+
+/* ---- main ------------------------------------------------------------------------ */
+
+int main(int argc, char **argv)
+{
+    static server srv_storage;
+    server *srv = &srv_storage;
+    int rc = parse_args(argc, argv, &srv->o);
+    if (rc)
+        return rc > 0 ? 0 : 2;
+    setvbuf(stderr, NULL, _IOLBF, 0);
+
+    /* Signals go to a signalfd; block them before any thread exists so
+     * that LCM's and our threads inherit the mask. */
+    sigset_t mask;
+    sigemptyset(&mask);
+    sigaddset(&mask, SIGINT);
+    sigaddset(&mask, SIGTERM);
+    sigaddset(&mask, SIGHUP);
+    pthread_sigmask(SIG_BLOCK, &mask, NULL);
+    signal(SIGPIPE, SIG_IGN);
+    int sig_fd = signalfd(-1, &mask, SFD_CLOEXEC | SFD_NONBLOCK);
+    srv->n_workers = srv->o.threads;
+    for (int i = 0; i < srv->n_workers; i++) {
+        worker *w = &srv->workers[i];
+        w->srv = srv;
+        w->index = i;
+        w->wake_fd = eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
+        if (w->wake_fd < 0)
+            sig_fd = -1;
+    }
+    if (sig_fd < 0) {
+        fprintf(stderr, "sslrl-server: signalfd/eventfd: %s\n", strerror(errno));
+        return 1;
+    }
+
+    char err[1024] = "";
+    if (srv_skillset_load(srv->o.paths, srv->o.n_paths, &srv->o.field, srv->o.threads, stderr,
+                          &srv->set, err, sizeof err) != SSLRL_OK) {
+        fprintf(stderr, "sslrl-server: refusing to start: %s\n", err);
+        return 1;
+    }
+    srv->slots = calloc((size_t)srv->o.max_robots, sizeof *srv->slots);
+    srv->rx = lcm_create(srv->o.request_url);
+    srv->tx = strcmp(srv->o.request_url, srv->o.reply_url) ? lcm_create(srv->o.reply_url) : srv->rx;
+    if (!srv->slots || !srv->rx || !srv->tx) {
+        fprintf(stderr, "sslrl-server: cannot start LCM on %s / %s%s\n", srv->o.request_url,
+                srv->o.reply_url,
+                strncmp(srv->o.request_url, "udpm", 4) ? ""
+                                                       : " (udpm needs a multicast route: "
+                                                         "see docs/SERVER.md)");
+        return 1;
+    }
+    lcm_subscription_t *sub = lcm_subscribe(srv->rx, srv->o.request_channel, on_request, srv);
+    if (!sub) {
+        fprintf(stderr, "sslrl-server: cannot subscribe to %s\n", srv->o.request_channel);
+        return 1;
+    }
+    lcm_subscription_set_queue_capacity(sub, LCM_QUEUE_CAPACITY);
+    pthread_mutex_init(&srv->mu, NULL);
+    pthread_mutex_init(&srv->rx_mu, NULL);
+    pthread_mutex_init(&srv->slots_mu, NULL);
+    pthread_mutex_init(&srv->lead_mu, NULL);
+    srv->leader = -1;
+    pthread_cond_init(&srv->idle_cv, NULL);
+    atomic_init(&srv->quit, 0);
+    srv_counters_init(&srv->counters);
+    srv->deadline_ns = (uint64_t)llround(srv->o.deadline_ms * 1e6);
+    srv->start_ns = mono_ns();
+
+    for (int i = 1; i < srv->n_workers; i++) {
+        if (pthread_create(&srv->workers[i].thread, NULL, helper_main, &srv->workers[i]) != 0) {
+            fprintf(stderr, "sslrl-server: cannot start a decision thread\n");
+            return 1;
+        }
+    }
+
+    fprintf(stderr,
+            "sslrl-server: ready: %d skills (mask 0x%02x), field %s, requests %s on %s, "
+            "replies %s and stats %s on %s, %d robots, deadline %.3g ms, %d threads\n",
+            srv_skillset_count(srv->set), srv_skillset_mask(srv->set), srv->o.field_name,
+            srv->o.request_channel, srv->o.request_url, srv->o.reply_channel,
+            srv->o.stats_channel, srv->o.reply_url, srv->o.max_robots, srv->o.deadline_ms,
+            srv->o.threads);
+
+    const uint64_t period = (uint64_t)llround(srv->o.stats_period * 1e9);
+    uint64_t next_report = srv->start_ns + period;
+    int stop = 0, exit_code = 0;
+    worker *me = &srv->workers[0];
+    while (!stop) {
+        uint64_t now = mono_ns();
+        int timeout = now >= next_report ? 0 : (int)((next_report - now + 999999) / 1000000);
+        if (turn(srv, me, sig_fd, timeout)) {
+            struct signalfd_siginfo si;
+            while (read(sig_fd, &si, sizeof si) == (ssize_t)sizeof si) {
+                if (si.ssi_signo == SIGHUP) {
+                    reload(srv);
+                } else {
+                    fprintf(stderr, "sslrl-server: %s: stopping\n", strsignal((int)si.ssi_signo));
+                    stop = 1;
+                }
+            }
+        }
+        now = mono_ns();
+        if (now >= next_report) {
+            report(srv, srv->o.verbose);
+            next_report += period;
+            if (next_report <= now)
+                next_report = now + period;
+        }
+    }
+
+    /* Let the helpers finish their decisions, then answer what still waits. */
+    atomic_store(&srv->quit, 1);
+    for (int i = 1; i < srv->n_workers; i++)
+        wake(&srv->workers[i]);
+    for (int i = 1; i < srv->n_workers; i++)
+        pthread_join(srv->workers[i].thread, NULL);
+    finish_all(srv, me);
+    report(srv, 0);
+    srv_counters_print_summary(&srv->counters, (mono_ns() - srv->start_ns) / 1e9, stderr);
+    lcm_unsubscribe(srv->rx, sub);
+    if (srv->tx != srv->rx)
+        lcm_destroy(srv->tx);
+    lcm_destroy(srv->rx);
+    srv_skillset_destroy(srv->set);
+    free(srv->slots);
+    pthread_mutex_destroy(&srv->mu);
+    pthread_mutex_destroy(&srv->rx_mu);
+    pthread_mutex_destroy(&srv->slots_mu);
+    pthread_cond_destroy(&srv->idle_cv);
+    pthread_mutex_destroy(&srv->lead_mu);
+    close(sig_fd);
+    for (int i = 0; i < srv->n_workers; i++)
+        close(srv->workers[i].wake_fd);
+    sslrl_world_thread_cleanup();
+    return exit_code;
+}

@@ -1,0 +1,108 @@
+/* server/service.h - the part of sslrl-server that is not networking:
+ * loading weights into skills, turning a request into a library state,
+ * and filling a reply from a decision.
+ *
+ * Nothing here touches LCM handles, signals or threads; every function is
+ * a plain function of its arguments, so the main loop (main.c) stays a
+ * thin shell around it.
+ */
+#ifndef SSLRL_SERVER_SERVICE_H
+#define SSLRL_SERVER_SERVICE_H
+
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+
+#include "sslrl/experiment.h"
+#include "sslrl/skill.h"
+#include "sslrl/world.h"
+#include "sslrl_skill_reply_t.h"
+#include "sslrl_skill_request_t.h"
+
+/* Reply status codes: the constants of lcm/skill_reply_t.lcm. */
+enum {
+    SRV_OK = SSLRL_SKILL_REPLY_T_STATUS_OK,
+    SRV_SUPERSEDED = SSLRL_SKILL_REPLY_T_STATUS_SUPERSEDED,
+    SRV_DEADLINE = SSLRL_SKILL_REPLY_T_STATUS_DEADLINE,
+    SRV_LATE = SSLRL_SKILL_REPLY_T_STATUS_LATE,
+    SRV_BAD_NUMBER = SSLRL_SKILL_REPLY_T_STATUS_BAD_NUMBER,
+    SRV_OFF_FIELD = SSLRL_SKILL_REPLY_T_STATUS_OFF_FIELD,
+    SRV_UNKNOWN_ROBOT = SSLRL_SKILL_REPLY_T_STATUS_UNKNOWN_ROBOT,
+    SRV_UNKNOWN_SKILL = SSLRL_SKILL_REPLY_T_STATUS_UNKNOWN_SKILL,
+    SRV_TERMINAL = SSLRL_SKILL_REPLY_T_STATUS_TERMINAL,
+    SRV_BAD_REQUEST = SSLRL_SKILL_REPLY_T_STATUS_BAD_REQUEST,
+    SRV_INTERNAL = SSLRL_SKILL_REPLY_T_STATUS_INTERNAL
+};
+#define SRV_N_STATUS 11
+
+/* A short lower-case name of a status ("ok", "superseded", ...). */
+const char *srv_status_name(int status);
+
+/* Physical limits beyond which a finite number is still refused
+ * (SRV_BAD_NUMBER): nothing on an SSL field moves this fast. */
+#define SRV_MAX_BALL_SPEED 20.0   /* m/s */
+#define SRV_MAX_ROBOT_SPEED 10.0  /* m/s, agent and keeper */
+#define SRV_MAX_OMEGA 60.0        /* rad/s */
+
+/* ---- weights -------------------------------------------------------------- */
+
+/* Every skill the server can run: for each experiment with weights, one
+ * sslrl_skill per worker thread (a skill handle is single-threaded). */
+typedef struct srv_skillset srv_skillset;
+
+/* Loads the weights in paths[0..n_paths-1]. A path is a weights file or a
+ * directory, which contributes every *.sslrlw file in it (sorted by name).
+ * A file named expN.sslrlw must hold experiment N. Every file must have
+ * been trained on `field` (the server's --field preset), and no two files
+ * may hold the same experiment. Builds n_workers skill handles per
+ * experiment. On failure returns a negative sslrl code, writes nothing to
+ * *out and explains in err (which file, and why). Logs one line per loaded
+ * file to `log` (may be NULL). */
+int srv_skillset_load(const char *const *paths, int n_paths, const sslrl_field *field,
+                      int n_workers, FILE *log, srv_skillset **out, char *err, size_t errlen);
+void srv_skillset_destroy(srv_skillset *set);
+
+/* The skill of experiment e (1..6) for worker `worker`, or NULL if the set
+ * has no weights for e. */
+sslrl_skill *srv_skillset_skill(const srv_skillset *set, int e, int worker);
+/* The world parameters experiment e runs on (NULL when not loaded). */
+const sslrl_world_params *srv_skillset_params(const srv_skillset *set, int e);
+/* Bit e-1 set for every loaded experiment e. */
+int srv_skillset_mask(const srv_skillset *set);
+/* How many files were loaded. */
+int srv_skillset_count(const srv_skillset *set);
+
+/* ---- requests and replies ------------------------------------------------ */
+
+/* A request turned into everything a decision needs. */
+typedef struct srv_job {
+    int64_t seq, timestamp_us;
+    int32_t robot_id;
+    int8_t skill;
+    sslrl_state state;   /* library frame: attacking +x */
+} srv_job;
+
+/* Validates a decoded request against the loaded skills and the field and
+ * builds the library state (rotated by 180 degrees for attack_sign -1).
+ * Returns SRV_OK and fills *job, or the status the request must be
+ * answered with. Checks, in order: robot id, skill, consistency
+ * (BAD_REQUEST), numbers (BAD_NUMBER), positions (OFF_FIELD), terminal
+ * states (TERMINAL). Never allocates. */
+int srv_request_to_job(const sslrl_skill_request_t *rq, const srv_skillset *set,
+                       int max_robots, srv_job *job);
+
+/* A reply with the request's echo fields, `status`, and no command. */
+void srv_reply_init(sslrl_skill_reply_t *rp, int64_t seq, int64_t timestamp_us,
+                    int32_t robot_id, int8_t skill, int status);
+/* Puts the decision's command into the reply (robot frame), with the kick
+ * speed of params p. */
+void srv_reply_set_decision(sslrl_skill_reply_t *rp, const sslrl_decision *d,
+                            const sslrl_world_params *p);
+
+/* The speed a kick gives the ball under p: min(F * t / m, max speed). */
+double srv_kick_speed(const sslrl_world_params *p);
+
+/* Wraps an angle into [-pi, pi). */
+double srv_wrap(double a);
+
+#endif
