@@ -99,6 +99,25 @@ static void fan_out(sslrl_skill *k, const sslrl_state *s, const sslrl_state *bas
     }
 }
 
+/* The nine actions first..first+8 of one translation: one ODE rollout if
+ * they may touch the ball, the ghost's ball otherwise. Returns the
+ * rollouts run (0 or 1). */
+static int translation(sslrl_skill *k, const sslrl_state *s, int first, const sslrl_state *ghost, int n_run)
+{
+    double vel[3];
+    sslrl__command_velocity(s->robot[2], &k->cmd[first], vel);
+    if (!may_touch(k, s->robot, vel, n_run)) {
+        fan_out(k, s, ghost, first, n_run);
+        return 0;
+    }
+    sslrl_state rep;
+    sslrl_world_set_state(k->w, s);
+    sslrl_world_step(k->w, &k->cmd[first]);
+    sslrl_world_get_state(k->w, &rep);
+    fan_out(k, s, &rep, first, sslrl__world_last_substeps(k->w));
+    return 1;
+}
+
 /* Does a kick from next state s' reach the goal mouth if nothing stops it?
  * Writes how far (rad) its direction is from the target's. */
 static int kick_candidate(const sslrl_skill *k, const sslrl_state *nx, double *score)
@@ -191,34 +210,12 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
             }
         }
     } else {
-        double vel[3] = {0, 0, 0};
-        if (may_touch(k, s->robot, vel, n_run)) {
-            sslrl_state rep;
-            sslrl_world_set_state(k->w, s);
-            sslrl_world_step(k->w, &k->cmd[n_moving]);
-            sslrl_world_get_state(k->w, &rep);
-            rollouts++;
-            fan_out(k, s, &rep, n_moving, sslrl__world_last_substeps(k->w));
-        } else {
-            fan_out(k, s, &ghost, n_moving, n_run);
-        }
+        rollouts += translation(k, s, n_moving, &ghost, n_run); /* turning in place */
     }
 
     /* 3. Every translation: shares the ghost unless it may touch the ball. */
-    for (int first = 0; first < n_moving; first += SSLRL_N_OMEGAS) {
-        double vel[3];
-        sslrl__command_velocity(s->robot[2], &k->cmd[first], vel);
-        if (may_touch(k, s->robot, vel, n_run)) {
-            sslrl_state rep;
-            sslrl_world_set_state(k->w, s);
-            sslrl_world_step(k->w, &k->cmd[first]);
-            sslrl_world_get_state(k->w, &rep);
-            rollouts++;
-            fan_out(k, s, &rep, first, sslrl__world_last_substeps(k->w));
-        } else {
-            fan_out(k, s, &ghost, first, n_run);
-        }
-    }
+    for (int first = 0; first < n_moving; first += SSLRL_N_OMEGAS)
+        rollouts += translation(k, s, first, &ghost, n_run);
 
     /* 4. Costs, one batched forward over the non-terminal next states. */
     int n_live = 0;
