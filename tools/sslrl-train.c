@@ -48,6 +48,9 @@ static void usage(FILE *f)
             "      --select V       every --select-every rounds (default 3) play V validation\n"
             "                       episodes and write the net that scored most (default 0:\n"
             "                       the last net)\n"
+            "      --init FILE      start from the net in FILE (another experiment's, same\n"
+            "                       hidden layers; extra inputs start at zero weight) instead\n"
+            "                       of a random one; --select then also judges it untrained\n"
             "      --curve FILE     write the learning curve as CSV\n"
             "      --field NAME     paper | divb | diva (default paper)\n"
             "  -o, --out FILE       weights file (default weights/expN.sslrlw)\n"
@@ -219,6 +222,60 @@ static int sweep(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, dat
     return SSLRL_OK;
 }
 
+/* Starts net from the net in file `path` (transfer from another
+ * experiment): the same hidden layers; the file's inputs map onto the first
+ * inputs of net, any further inputs (velocities) start with zero weights
+ * and the default normalisation. Returns 0, or -1 with a message. */
+static int warm_start(sslrl_mlp *net, const char *path)
+{
+    sslrl_mlp *src = NULL;
+    sslrl_weights_meta meta;
+    char err[512];
+    if (sslrl_weights_load(path, 0, 1, &src, &meta, err, sizeof err) != SSLRL_OK) {
+        fprintf(stderr, "sslrl-train: --init: %s\n", err);
+        return -1;
+    }
+    int L = sslrl_mlp_n_layers(net), ni = sslrl_mlp_size(net, 0), si = sslrl_mlp_size(src, 0);
+    int ok = sslrl_mlp_n_layers(src) == L && si <= ni;
+    for (int l = 1; ok && l < L; l++)
+        ok = sslrl_mlp_size(src, l) == sslrl_mlp_size(net, l);
+    if (!ok) {
+        fprintf(stderr, "sslrl-train: --init: %s has another shape (same hidden layers and at most %d inputs needed)\n",
+                path, ni);
+        sslrl_mlp_destroy(src);
+        return -1;
+    }
+    double off[SSLRL_MAX_FEATURES], sc[SSLRL_MAX_FEATURES], soff[SSLRL_MAX_FEATURES], ssc[SSLRL_MAX_FEATURES];
+    sslrl_mlp_get_normalisation(net, off, sc);
+    sslrl_mlp_get_normalisation(src, soff, ssc);
+    memcpy(off, soff, sizeof(double) * (size_t)si);
+    memcpy(sc, ssc, sizeof(double) * (size_t)si);
+    sslrl_mlp_set_normalisation(net, off, sc);
+    double *d = sslrl_mlp_params(net);
+    const double *q = sslrl_mlp_params_const(src);
+    int h1 = sslrl_mlp_size(net, 1);
+    for (int r = 0; r < h1; r++) /* the first layer, row by row */
+        for (int c = 0; c < ni; c++)
+            d[r * ni + c] = c < si ? q[r * si + c] : 0.0;
+    size_t rest = sslrl_mlp_n_params(src) - (size_t)h1 * (size_t)si;
+    memcpy(&d[h1 * ni], &q[h1 * si], sizeof(double) * rest);
+    sslrl_mlp_destroy(src);
+    return 0;
+}
+
+/* Goals of the greedy policy on the first n validation episodes. */
+static int validation_goals(sslrl_skill *k, long n)
+{
+    int goals = 0;
+    for (long i = 0; i < n; i++) {
+        sslrl_state f;
+        int steps;
+        sslrl_skill_play(k, TOOL_VALIDATION_SEED_BASE + (uint64_t)i, 0, NULL, NULL, NULL, &f, &steps);
+        goals += f.outcome == SSLRL_OUTCOME_GOAL;
+    }
+    return goals;
+}
+
 static int parse_hidden(const char *arg, int *sizes, int *n)
 {
     const char *p = arg;
@@ -244,9 +301,9 @@ int main(int argc, char **argv)
     long guide_episodes = 0, sweeps = 0, threads = 2, n_sample = 0, select_n = 0, select_every = 3;
     int hidden[SSLRL_MLP_MAX_LAYERS], n_hidden = 2;
     hidden[0] = hidden[1] = 32;
-    const char *curve_path = NULL, *out_path = NULL, *field_name = "paper";
+    const char *curve_path = NULL, *out_path = NULL, *field_name = "paper", *init_path = NULL;
     int quiet = 0;
-    enum { O_HIDDEN = 256, O_GAMMA, O_EPS, O_EPSMIN, O_LR, O_EPOCHS, O_REPLAY, O_TESTS, O_CURVE, O_FIELD, O_INIT, O_GUIDE, O_GUIDE_EPS, O_SWEEPS, O_THREADS, O_SAMPLE, O_L2, O_SELECT, O_SELECT_EVERY };
+    enum { O_HIDDEN = 256, O_GAMMA, O_EPS, O_EPSMIN, O_LR, O_EPOCHS, O_REPLAY, O_TESTS, O_CURVE, O_FIELD, O_INIT, O_GUIDE, O_GUIDE_EPS, O_SWEEPS, O_THREADS, O_SAMPLE, O_L2, O_SELECT, O_SELECT_EVERY, O_INIT_FROM };
     static const struct option longopts[] = {
         {"experiment", required_argument, 0, 'e'}, {"episodes", required_argument, 0, 'n'},
         {"seed", required_argument, 0, 's'},       {"hidden", required_argument, 0, O_HIDDEN},
@@ -258,7 +315,8 @@ int main(int argc, char **argv)
         {"guide", required_argument, 0, O_GUIDE},  {"guide-episodes", required_argument, 0, O_GUIDE_EPS},
         {"sweeps", required_argument, 0, O_SWEEPS}, {"threads", required_argument, 0, O_THREADS},
         {"sample", required_argument, 0, O_SAMPLE}, {"l2", required_argument, 0, O_L2},
-        {"select", required_argument, 0, O_SELECT}, {"select-every", required_argument, 0, O_SELECT_EVERY},  {"out", required_argument, 0, 'o'},
+        {"select", required_argument, 0, O_SELECT}, {"select-every", required_argument, 0, O_SELECT_EVERY},
+        {"init", required_argument, 0, O_INIT_FROM},  {"out", required_argument, 0, 'o'},
         {"quiet", no_argument, 0, 'q'},            {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0}};
     int c, bad = 0;
@@ -287,6 +345,7 @@ int main(int argc, char **argv)
         case O_GUIDE_EPS: bad |= tool_int("--guide-episodes", optarg, 0, 1000000, &guide_episodes); break;
         case O_SWEEPS: bad |= tool_int("--sweeps", optarg, 0, 1000, &sweeps); break;
         case O_THREADS: bad |= tool_int("--threads", optarg, 1, 16, &threads); break;
+        case O_INIT_FROM: init_path = optarg; break;
         case O_SELECT: bad |= tool_int("--select", optarg, 0, 100000, &select_n); break;
         case O_SELECT_EVERY: bad |= tool_int("--select-every", optarg, 1, 100000, &select_every); break;
         case O_L2: bad |= tool_double("--l2", optarg, 0.0, 1.0, &l2); break;
@@ -334,8 +393,10 @@ int main(int argc, char **argv)
         sslrl_experiment_normalisation(&e, off, sc);
         rc = sslrl_mlp_set_normalisation(net, off, sc);
     }
-    if (rc == SSLRL_OK && init_value > 0) /* the output bias: V starts near init_value */
+    if (rc == SSLRL_OK && init_value > 0 && !init_path) /* the output bias: V starts near init_value */
         sslrl_mlp_params(net)[sslrl_mlp_n_params(net) - 1] = log(init_value / (1 - init_value));
+    if (rc == SSLRL_OK && init_path && warm_start(net, init_path) != 0)
+        return 1;
     if (rc == SSLRL_OK)
         rc = sslrl_skill_create(&e, &p, net, gamma, &k);
     sslrl_mlp_destroy(net);
@@ -394,7 +455,14 @@ int main(int argc, char **argv)
             }
         }
     }
-    for (long ep = 0; ep < episodes; ep++) {
+    for (long ep = init_path && select_n > 0 ? -1 : 0; ep < episodes; ep++) {
+        if (ep < 0) { /* round 0: the warm start as it is */
+            best_goals = validation_goals(k, select_n);
+            sslrl_mlp_copy_params(best, net);
+            if (!quiet)
+                fprintf(stderr, "  validation of the starting net: %d/%ld goals\n", best_goals, select_n);
+            continue;
+        }
         double eps = episodes > 1 ? eps0 + (eps1 - eps0) * (double)ep / (double)(episodes - 1) : eps0;
         if (replay == 0)
             ds.n = (int)n_sample;
@@ -438,13 +506,7 @@ int main(int argc, char **argv)
         double rate = win_n ? (double)win_goals / win_n : 0;
         if (select_n > 0 && ((ep + 1) % select_every == 0 || ep + 1 == episodes)) {
             /* Model selection on validation episodes (never the test seeds). */
-            int vg = 0;
-            for (long i = 0; i < select_n; i++) {
-                sslrl_state vf;
-                int vs;
-                sslrl_skill_play(k, TOOL_VALIDATION_SEED_BASE + (uint64_t)i, 0, NULL, NULL, NULL, &vf, &vs);
-                vg += vf.outcome == SSLRL_OUTCOME_GOAL;
-            }
+            int vg = validation_goals(k, select_n);
             if (vg >= best_goals) {
                 best_goals = vg;
                 best_round = ep + 1;
