@@ -156,8 +156,8 @@ void sslrl_experiment_state_vars(const sslrl_experiment *e, const sslrl_world_pa
     double bt = atan2(t[1] - b[1], t[0] - b[0]);
     double dx = b[0] - r[0], dy = b[1] - r[1];
     x[0] = sqrt(dx * dx + dy * dy);
-    x[1] = sslrl__wrap(r[2] - bt);
-    x[2] = sslrl__wrap(atan2(dy, dx) - bt);
+    x[1] = sslrl_wrap_angle(r[2] - bt);
+    x[2] = sslrl_wrap_angle(atan2(dy, dx) - bt);
     if (!e->moving_ball)
         return;
     double c = cos(bt), sn = sin(bt);
@@ -233,7 +233,7 @@ int sslrl_experiment_scripted_action(const sslrl_experiment *e, const sslrl_worl
     const double *b = s->ball, *r = s->robot;
     double aim = atan2(t[1] - b[1], t[0] - b[0]);
     double ux = cos(aim), uy = sin(aim);
-    double turn = sslrl__wrap(aim - r[2]);
+    double turn = sslrl_wrap_angle(aim - r[2]);
     int om = nearest(e->omegas, SSLRL_N_OMEGAS, turn / p->decision_step);
     int n_moving = e->n_actions - SSLRL_N_OMEGAS;
     if (sslrl_world_ball_at_kicker(p, r, b) && fabs(turn) < 0.03)

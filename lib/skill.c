@@ -134,7 +134,7 @@ static int kick_candidate(const sslrl_skill *k, const sslrl_state *nx, double *s
         return 0;
     double t[2];
     sslrl_experiment_target(&k->e, &k->p, nx, t);
-    *score = fabs(sslrl__wrap(r[2] - atan2(t[1] - b[1], t[0] - b[0])));
+    *score = fabs(sslrl_wrap_angle(r[2] - atan2(t[1] - b[1], t[0] - b[0])));
     return 1;
 }
 

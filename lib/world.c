@@ -206,7 +206,7 @@ int sslrl_world_params_check(const sslrl_world_params *p)
 
 /* ---- small geometry helpers ----------------------------------------------- */
 
-double sslrl__wrap(double a)
+double sslrl_wrap_angle(double a)
 {
     if (a >= -M_PI && a < M_PI)
         return a;
@@ -231,7 +231,7 @@ void sslrl_world_robot_pose(const double robot[3], const sslrl_command *c, doubl
     sslrl__command_velocity(robot[2], c, vel);
     out[0] = robot[0] + vel[0] * t;
     out[1] = robot[1] + vel[1] * t;
-    out[2] = sslrl__wrap(robot[2] + vel[2] * t);
+    out[2] = sslrl_wrap_angle(robot[2] + vel[2] * t);
 }
 
 int sslrl_world_ball_at_kicker(const sslrl_world_params *p, const double robot[3], const double ball[2])

@@ -6,8 +6,6 @@
 
 #define SSLRL_MAX_SUBSTEPS 100
 
-/* a wrapped into [-pi, pi). */
-double sslrl__wrap(double a);
 /* The field-frame velocity (vx, vy, omega) of command c from heading. */
 void sslrl__command_velocity(double heading, const sslrl_command *c, double vel[3]);
 /* Sets the agent's pose and velocity after n_run substeps of c begun at

@@ -22,16 +22,6 @@ const char *srv_status_name(int status)
     return status >= 0 && status < SRV_N_STATUS ? names[status] : "unknown";
 }
 
-double srv_wrap(double a)
-{
-    if (a >= -M_PI && a < M_PI)
-        return a;
-    a = fmod(a + M_PI, 2 * M_PI);
-    if (a < 0)
-        a += 2 * M_PI;
-    return a - M_PI;
-}
-
 double srv_kick_speed(const sslrl_world_params *p)
 {
     double v = p->kick_force * p->kick_duration / p->ball_mass;
@@ -365,7 +355,7 @@ int srv_request_to_job(const sslrl_skill_request_t *rq, const srv_skillset *set,
     s->ball[3] = g * ball[3];
     s->robot[0] = g * robot[0];
     s->robot[1] = g * robot[1];
-    s->robot[2] = g > 0 ? robot[2] : srv_wrap(robot[2] + M_PI);
+    s->robot[2] = g > 0 ? robot[2] : sslrl_wrap_angle(robot[2] + M_PI);
     s->robot_vel[0] = g * robot[3];
     s->robot_vel[1] = g * robot[4];
     s->robot_vel[2] = robot[5];

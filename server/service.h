@@ -103,6 +103,5 @@ void srv_reply_set_decision(sslrl_skill_reply_t *rp, const sslrl_decision *d,
 double srv_kick_speed(const sslrl_world_params *p);
 
 /* Wraps an angle into [-pi, pi). */
-double srv_wrap(double a);
 
 #endif

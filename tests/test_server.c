@@ -1150,7 +1150,7 @@ static void test_status_names_and_counters(void **state)
                                                      .ball_mass = 0.046, .ball_max_speed = 6.5}) ==
                 6.5);
     for (double a = -20; a < 20; a += 0.37) {
-        double w = srv_wrap(a);
+        double w = sslrl_wrap_angle(a);
         assert_true(w >= -M_PI && w < M_PI);
         assert_true(fabs(remainder(w - a, 2 * M_PI)) < 1e-9);
     }

@@ -170,16 +170,6 @@ static double quantile(const samples *s, double q)
     return s->v[rank - 1];
 }
 
-static double wrap(double a)
-{
-    if (a >= -M_PI && a < M_PI)
-        return a;
-    a = fmod(a + M_PI, 2 * M_PI);
-    if (a < 0)
-        a += 2 * M_PI;
-    return a - M_PI;
-}
-
 static void wilson(int k, int n, double *lo, double *hi)
 {
     if (n == 0) {
@@ -213,7 +203,7 @@ static void fill_request(const run *rn, const robot *r, sslrl_skill_request_t *r
     rq->ball_vy = g * s->ball[3];
     rq->robot_x = g * s->robot[0];
     rq->robot_y = g * s->robot[1];
-    rq->robot_heading = g > 0 ? s->robot[2] : wrap(s->robot[2] + M_PI);
+    rq->robot_heading = g > 0 ? s->robot[2] : sslrl_wrap_angle(s->robot[2] + M_PI);
     rq->robot_vx = g * s->robot_vel[0];
     rq->robot_vy = g * s->robot_vel[1];
     rq->robot_omega = s->robot_vel[2];

@@ -205,6 +205,9 @@ int sslrl_world_substeps(const sslrl_world *w);
 void sslrl_world_robot_pose(const double robot[3], const sslrl_command *c,
                             double t, double out[3]);
 
+/* Angle a wrapped into [-pi, pi). */
+double sslrl_wrap_angle(double a);
+
 /* Ends the use of ODE by the calling thread (optional, at thread exit). */
 void sslrl_world_thread_cleanup(void);
 
