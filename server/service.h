@@ -102,6 +102,4 @@ void srv_reply_set_decision(sslrl_skill_reply_t *rp, const sslrl_decision *d,
 /* The speed a kick gives the ball under p: min(F * t / m, max speed). */
 double srv_kick_speed(const sslrl_world_params *p);
 
-/* Wraps an angle into [-pi, pi). */
-
 #endif
