@@ -22,6 +22,7 @@ CPPFLAGS_ALL = -Iinclude -Ibuild/lcmgen $(shell pkg-config --cflags $(PKGS) 2>/d
 CFLAGS_ALL   = -std=c11 -D_GNU_SOURCE $(OPT) -g $(WARN) -fPIC -ffp-contract=off
 CXXFLAGS_ALL = -std=c++14 $(OPT) -g $(WARN) -fPIC -ffp-contract=off -DEIGEN_NO_DEBUG
 LDLIBS_ALL   = $(shell pkg-config --libs $(PKGS) 2>/dev/null) -lstdc++ -lpthread -lm
+LCMGEN  ?= /usr/bin/lcm-gen
 SAN          := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all
 
 # B is the build directory: build/ normally, build/asan/ for the sanitizer pass.
@@ -72,7 +73,7 @@ deps: deps-check
 lcmgen: $(LCM_GEN_STAMP)
 $(LCM_GEN_STAMP): $(LCM_DEFS)
 	@mkdir -p build/lcmgen
-	@if [ -n "$(LCM_DEFS)" ]; then lcm-gen -c --c-cpath build/lcmgen --c-hpath build/lcmgen $(LCM_DEFS); fi
+	@if [ -n "$(LCM_DEFS)" ]; then $(LCMGEN) -c --c-cpath build/lcmgen --c-hpath build/lcmgen $(LCM_DEFS); fi
 	@touch $@
 
 # ---- objects -----------------------------------------------------------------
@@ -115,6 +116,8 @@ $(B)/tests/%: $(B)/tests/%.o $(TESTSUP_OBJ) $(B)/libsslrl.a $(B)/liblcmtypes.a
 # The tests run inside a private network namespace (tests/netns-run) so that
 # LCM multicast on loopback never touches the host's network.
 test: all
+	@python3 -c 'import lcm' 2>/dev/null || python3 -m pip install --quiet lcm >/dev/null 2>&1 || \
+	  echo "sslrl: could not install the lcm package from PyPI; the Python DMM test will skip"
 	@$(MAKE) --no-print-directory test-plain
 	@$(MAKE) --no-print-directory test-asan
 

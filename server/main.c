@@ -26,7 +26,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sched.h>
 #include <sys/eventfd.h>
+#include <sys/mman.h>
 #include <sys/signalfd.h>
 #include <sys/time.h>
 #include <time.h>
@@ -53,6 +55,7 @@ typedef struct options {
     int max_robots;
     double deadline_ms;
     int threads;
+    int rt_priority;       /* 0: normal scheduling */
     double stats_period;
     int verbose;
     const char *paths[MAX_PATHS];
@@ -469,6 +472,8 @@ static void usage(FILE *out)
             "  --deadline-ms MS       answer DEADLINE / LATE after this long (default 16)\n"
             "  --threads N            decision threads (default 2)\n"
             "  --stats-period S       seconds between stats messages (default 1)\n"
+            "  --rt-priority P        run every thread SCHED_FIFO at priority P (1..99) with\n"
+            "                         memory locked (needs root or CAP_SYS_NICE)\n"
             "  --verbose              print the counters every period even when idle\n"
             "Signals: SIGHUP reloads the weights (a bad file keeps the old ones),\n"
             "SIGINT / SIGTERM stop cleanly. See docs/SERVER.md.\n");
@@ -500,7 +505,7 @@ static int parse_double(const char *s, double lo, double hi, double *out)
 static int parse_args(int argc, char **argv, options *o)
 {
     enum { O_FIELD = 256, O_RQ_URL, O_RP_URL, O_URL, O_RQ_CH, O_RP_CH, O_ST_CH, O_ROBOTS,
-           O_DEADLINE, O_THREADS, O_PERIOD, O_VERBOSE, O_HELP };
+           O_DEADLINE, O_THREADS, O_PERIOD, O_RT, O_VERBOSE, O_HELP };
     static const struct option longopts[] = {
         {"field", required_argument, 0, O_FIELD},
         {"request-url", required_argument, 0, O_RQ_URL},
@@ -513,6 +518,7 @@ static int parse_args(int argc, char **argv, options *o)
         {"deadline-ms", required_argument, 0, O_DEADLINE},
         {"threads", required_argument, 0, O_THREADS},
         {"stats-period", required_argument, 0, O_PERIOD},
+        {"rt-priority", required_argument, 0, O_RT},
         {"verbose", no_argument, 0, O_VERBOSE},
         {"help", no_argument, 0, O_HELP},
         {0, 0, 0, 0}};
@@ -554,6 +560,10 @@ static int parse_args(int argc, char **argv, options *o)
         case O_PERIOD:
             if (parse_double(optarg, 0.01, 3600, &o->stats_period))
                 bad = fprintf(stderr, "sslrl-server: --stats-period wants 0.01..3600\n");
+            break;
+        case O_RT:
+            if (parse_int(optarg, 1, 99, &o->rt_priority))
+                bad = fprintf(stderr, "sslrl-server: --rt-priority wants 1..99\n");
             break;
         case 'v':
         case O_VERBOSE: o->verbose = 1; break;
@@ -604,6 +614,20 @@ int main(int argc, char **argv)
     sigaddset(&mask, SIGTERM);
     sigaddset(&mask, SIGHUP);
     pthread_sigmask(SIG_BLOCK, &mask, NULL);
+
+    /* Real-time scheduling, before any thread exists: LCM's receive thread
+     * and the decision threads inherit it. */
+    if (srv->o.rt_priority) {
+        struct sched_param sp = {.sched_priority = srv->o.rt_priority};
+        int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+        if (e) {
+            fprintf(stderr, "sslrl-server: --rt-priority: %s\n", strerror(e));
+            return 1;
+        }
+        if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
+            fprintf(stderr, "sslrl-server: --rt-priority: memory not locked: %s\n",
+                    strerror(errno));
+    }
     signal(SIGPIPE, SIG_IGN);
     int sig_fd = signalfd(-1, &mask, SFD_CLOEXEC | SFD_NONBLOCK);
     srv->n_workers = srv->o.threads;
@@ -663,15 +687,15 @@ int main(int argc, char **argv)
 
     fprintf(stderr,
             "sslrl-server: ready: %d skills (mask 0x%02x), field %s, requests %s on %s, "
-            "replies %s and stats %s on %s, %d robots, deadline %.3g ms, %d threads\n",
+            "replies %s and stats %s on %s, %d robots, deadline %.3g ms, %d threads%s\n",
             srv_skillset_count(srv->set), srv_skillset_mask(srv->set), srv->o.field_name,
             srv->o.request_channel, srv->o.request_url, srv->o.reply_channel,
             srv->o.stats_channel, srv->o.reply_url, srv->o.max_robots, srv->o.deadline_ms,
-            srv->o.threads);
+            srv->o.threads, srv->o.rt_priority ? ", SCHED_FIFO" : "");
 
     const uint64_t period = (uint64_t)llround(srv->o.stats_period * 1e9);
     uint64_t next_report = srv->start_ns + period;
-    int stop = 0, exit_code = 0;
+    int stop = 0;
     worker *me = &srv->workers[0];
     while (!stop) {
         uint64_t now = mono_ns();
@@ -720,5 +744,5 @@ int main(int argc, char **argv)
     for (int i = 0; i < srv->n_workers; i++)
         close(srv->workers[i].wake_fd);
     sslrl_world_thread_cleanup();
-    return exit_code;
+    return 0;
 }

@@ -1046,6 +1046,35 @@ static void test_sighup_reload(void **state)
     assert_int_equal(f->stats.skills_loaded, 0x3);
 }
 
+/* --rt-priority: SCHED_FIFO threads decide exactly as before; without the
+ * privilege the server refuses to start and says why. */
+static void test_rt_priority(void **state)
+{
+    fixture *f = *state;
+    write_all_weights(f, 1000);
+    const char *args[] = {"--rt-priority", "5", NULL};
+    unlink(f->log);
+    pid_t pid = spawn_server_args(f, args, NULL);
+    sleep_ms(300);
+    int st;
+    if (waitpid(pid, &st, WNOHANG) == pid) {
+        assert_true(WIFEXITED(st) && WEXITSTATUS(st) == 1);
+        expect_log(f, "--rt-priority");
+        print_message("SKIPPED the real-time part: %s", server_log(f));
+        return;
+    }
+    kill(pid, SIGTERM);
+    waitpid(pid, &st, 0);
+    assert_true(WIFEXITED(st) && WEXITSTATUS(st) == 0);
+    start_server(f, args);
+    sslrl_state s;
+    start_state(f, 3, 4, &s);
+    sslrl_skill_request_t rq;
+    request_from_state(&s, 3, 1, 1, &rq);
+    sslrl_skill_reply_t rp = rpc(f, &rq);
+    expect_same_decision(f, 3, &s, &rp);
+}
+
 /* examples/dmm_example.py, with bindings lcm-gen -p makes from the lcm/ files,
  * sends one robot's state and prints the command. */
 static void test_python_dmm_example(void **state)
@@ -1254,6 +1283,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_bad_weights_refused, setup, teardown),
         cmocka_unit_test_setup_teardown(test_signals_stop_cleanly, setup, teardown),
         cmocka_unit_test_setup_teardown(test_sighup_reload, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_rt_priority, setup, teardown),
         cmocka_unit_test_setup_teardown(test_python_dmm_example, setup, teardown),
     };
     return cmocka_run_group_tests_name("server", tests, NULL, NULL);

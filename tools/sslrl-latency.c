@@ -24,6 +24,7 @@
 #include <math.h>
 #include <poll.h>
 #include <pthread.h>
+#include <sched.h>
 #include <signal.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -64,6 +65,7 @@ typedef struct options {
     const char *episodes_csv;
     int kicker;
     int echo;
+    int rt_priority;
 } options;
 
 /* Everything known about one experiment: its definition, the world
@@ -654,6 +656,9 @@ static int dmm(run *rn)
            quantile(&rn->rtt, 0.5), quantile(&rn->rtt, 0.99), quantile(&rn->rtt, 0.999),
            quantile(&rn->rtt, 1), quantile(&rn->compute, 0.5), quantile(&rn->compute, 0.99),
            quantile(&rn->compute, 1), o->deadline_ms, (long long)rn->misses);
+    if (o->rate <= 0)
+        printf("(flat out: each robot asks again as soon as its reply arrives, so the round "
+               "trips include queueing at full load; paced figures: sslrl-latency --mode bench)\n");
     if (o->verify) {
         printf("verify: %lld of %lld server decisions identical to the local lookahead\n",
                (long long)(rn->verify_checked - rn->verify_differ), (long long)rn->verify_checked);
@@ -733,6 +738,7 @@ static void usage(FILE *out)
             "  --rate HZ              requests per second per robot (bench default 60; dmm\n"
             "                         default 0 = flat out)\n"
             "  --burst                bench: all robots ask on the same tick (default: spread)\n"
+            "  --rt-priority P        run this DMM's threads SCHED_FIFO at priority P (root)\n"
             "  --echo                 bench: answer the requests from an LCM echo thread in this\n"
             "                         process instead of sslrl-server: LCM's own round trip\n"
             "  --kicker               bench: every request has the ball at the robot's kicker,\n"
@@ -753,7 +759,7 @@ static int parse_args(int argc, char **argv, options *o)
 {
     enum { O_MODE = 256, O_WEIGHTS, O_RQ_URL, O_RP_URL, O_URL, O_RQ_CH, O_RP_CH, O_SKILLS,
            O_ROBOTS, O_RATE, O_BURST, O_SECONDS, O_FLAT, O_EPISODES, O_VERIFY, O_SIGN,
-           O_DEADLINE, O_SEED, O_CSV, O_EPCSV, O_KICKER, O_ECHO, O_HELP };
+           O_DEADLINE, O_SEED, O_CSV, O_EPCSV, O_KICKER, O_ECHO, O_RT, O_HELP };
     static const struct option longopts[] = {
         {"mode", required_argument, 0, O_MODE},
         {"weights", required_argument, 0, O_WEIGHTS},
@@ -777,6 +783,7 @@ static int parse_args(int argc, char **argv, options *o)
         {"episodes-csv", required_argument, 0, O_EPCSV},
         {"kicker", no_argument, 0, O_KICKER},
         {"echo", no_argument, 0, O_ECHO},
+        {"rt-priority", required_argument, 0, O_RT},
         {"help", no_argument, 0, O_HELP},
         {0, 0, 0, 0}};
     memset(o, 0, sizeof *o);
@@ -858,6 +865,11 @@ static int parse_args(int argc, char **argv, options *o)
         case O_EPCSV: o->episodes_csv = optarg; break;
         case O_KICKER: o->kicker = 1; break;
         case O_ECHO: o->echo = 1; break;
+        case O_RT:
+            o->rt_priority = (int)strtol(optarg, &end, 10);
+            if (*end || o->rt_priority < 1 || o->rt_priority > 99)
+                goto bad;
+            break;
         case 'h':
         case O_HELP: usage(stdout); return 1;
         default: goto bad;
@@ -936,6 +948,14 @@ int main(int argc, char **argv)
     static run rn_storage;
     run *rn = &rn_storage;
     rn->o = &o;
+    if (o.rt_priority) {
+        struct sched_param sp = {.sched_priority = o.rt_priority};
+        int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+        if (e) {
+            fprintf(stderr, "sslrl-latency: --rt-priority: %s\n", strerror(e));
+            return 1;
+        }
+    }
     if (load_skills(rn) < 0)
         return 1;
     rn->rx = lcm_create(o.reply_url);
