@@ -41,6 +41,7 @@
  * as well (the binary links only libsslrl and the LCM types). */
 #include "../server/service.c"
 #include "../server/stats.c"
+#include "../server/request.h"
 
 extern char **environ;
 
@@ -286,37 +287,7 @@ static const char *server_log(const fixture *f)
 static void request_from_state(const sslrl_state *s, int e, int robot, int sign,
                                sslrl_skill_request_t *rq)
 {
-    memset(rq, 0, sizeof *rq);
-    rq->robot_id = robot;
-    rq->skill = (int8_t)e;
-    rq->attack_sign = (int8_t)sign;
-    const double g = sign;
-    rq->ball_x = g * s->ball[0];
-    rq->ball_y = g * s->ball[1];
-    rq->ball_vx = g * s->ball[2];
-    rq->ball_vy = g * s->ball[3];
-    rq->robot_x = g * s->robot[0];
-    rq->robot_y = g * s->robot[1];
-    double h = s->robot[2];
-    if (sign < 0) {
-        h += M_PI;
-        if (h >= M_PI)
-            h -= 2 * M_PI;
-    }
-    rq->robot_heading = h;
-    rq->robot_vx = g * s->robot_vel[0];
-    rq->robot_vy = g * s->robot_vel[1];
-    rq->robot_omega = s->robot_vel[2];
-    rq->keeper_present = s->keeper_mode != SSLRL_KEEPER_NONE;
-    rq->keeper_x = g * s->keeper[0];
-    rq->keeper_y = g * s->keeper[1];
-    rq->keeper_vx = g * s->keeper[2];
-    rq->keeper_vy = g * s->keeper[3];
-    rq->keeper_home_known = 1;
-    rq->keeper_home_x = g * s->keeper_home[0];
-    rq->keeper_home_y = g * s->keeper_home[1];
-    rq->skill_time = s->time;
-    rq->touch_time = s->touch_time;
+    srv_request_from_state(s, e, robot, sign, rq);
 }
 
 static void start_state(const fixture *f, int e, uint64_t i, sslrl_state *s)

@@ -39,6 +39,7 @@
 #include "sslrl/world.h"
 #include "sslrl_skill_reply_t.h"
 #include "sslrl_skill_request_t.h"
+#include "../server/request.h"
 
 #define MAX_ROBOTS 16
 #define N_STATUS 11
@@ -191,34 +192,9 @@ static void wilson(int k, int n, double *lo, double *hi)
 
 static void fill_request(const run *rn, const robot *r, sslrl_skill_request_t *rq)
 {
-    const sslrl_state *s = &r->s;
-    const double g = rn->o->attack_sign;
-    memset(rq, 0, sizeof *rq);
+    srv_request_from_state(&r->s, r->exp, r->id, rn->o->attack_sign, rq);
     rq->seq = r->seq;
     rq->timestamp_us = (int64_t)(mono_ns() / 1000u);
-    rq->robot_id = r->id;
-    rq->skill = (int8_t)r->exp;
-    rq->attack_sign = (int8_t)rn->o->attack_sign;
-    rq->ball_x = g * s->ball[0];
-    rq->ball_y = g * s->ball[1];
-    rq->ball_vx = g * s->ball[2];
-    rq->ball_vy = g * s->ball[3];
-    rq->robot_x = g * s->robot[0];
-    rq->robot_y = g * s->robot[1];
-    rq->robot_heading = g > 0 ? s->robot[2] : sslrl_wrap_angle(s->robot[2] + M_PI);
-    rq->robot_vx = g * s->robot_vel[0];
-    rq->robot_vy = g * s->robot_vel[1];
-    rq->robot_omega = s->robot_vel[2];
-    rq->keeper_present = s->keeper_mode != SSLRL_KEEPER_NONE;
-    rq->keeper_x = g * s->keeper[0];
-    rq->keeper_y = g * s->keeper[1];
-    rq->keeper_vx = g * s->keeper[2];
-    rq->keeper_vy = g * s->keeper[3];
-    rq->keeper_home_known = 1;
-    rq->keeper_home_x = g * s->keeper_home[0];
-    rq->keeper_home_y = g * s->keeper_home[1];
-    rq->skill_time = s->time;
-    rq->touch_time = s->touch_time;
 }
 
 static void send_request(run *rn, robot *r, uint64_t now)
