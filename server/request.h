@@ -11,6 +11,14 @@
 #include "sslrl/world.h"
 #include "sslrl_skill_request_t.h"
 
+/* The defaults both ends use (docs/SERVER.md): requests and replies on
+ * separate ports, ttl=0 so nothing leaves the host. */
+#define SRV_DEFAULT_REQUEST_URL "udpm://239.255.76.67:7667?ttl=0"
+#define SRV_DEFAULT_REPLY_URL "udpm://239.255.76.67:7668?ttl=0"
+#define SRV_DEFAULT_REQUEST_CHANNEL "SSLRL_REQUEST"
+#define SRV_DEFAULT_REPLY_CHANNEL "SSLRL_REPLY"
+#define SRV_DEFAULT_STATS_CHANNEL "SSLRL_STATS"
+
 /* Fills every field but seq and timestamp_us (zeroed). */
 static inline void srv_request_from_state(const sslrl_state *s, int skill, int robot_id, int attack_sign,
                                           sslrl_skill_request_t *rq)

@@ -763,10 +763,10 @@ static int parse_args(int argc, char **argv, options *o)
         {"help", no_argument, 0, O_HELP},
         {0, 0, 0, 0}};
     memset(o, 0, sizeof *o);
-    o->request_url = "udpm://239.255.76.67:7667?ttl=0";
-    o->reply_url = "udpm://239.255.76.67:7668?ttl=0";
-    o->request_channel = "SSLRL_REQUEST";
-    o->reply_channel = "SSLRL_REPLY";
+    o->request_url = SRV_DEFAULT_REQUEST_URL;
+    o->reply_url = SRV_DEFAULT_REPLY_URL;
+    o->request_channel = SRV_DEFAULT_REQUEST_CHANNEL;
+    o->reply_channel = SRV_DEFAULT_REPLY_CHANNEL;
     o->weights_dir = "weights";
     o->rate = -1;
     o->seconds = 10;
