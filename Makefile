@@ -34,6 +34,7 @@ LIB_CXX  := $(wildcard lib/*.cpp)
 LCM_DEFS := $(wildcard lcm/*.lcm)
 SRV_C    := $(wildcard server/*.c)
 TOOL_C   := $(wildcard tools/sslrl-*.c)
+TOOLSUP_C:= $(filter-out $(TOOL_C),$(wildcard tools/*.c))
 TEST_C   := $(wildcard tests/test_*.c)
 TESTSUP_C:= $(wildcard tests/support_*.c)
 
@@ -44,6 +45,7 @@ SRV_OBJ  := $(SRV_C:%.c=$(B)/%.o)
 TOOLS    := $(TOOL_C:tools/%.c=$(B)/bin/%)
 TESTS    := $(TEST_C:tests/%.c=$(B)/tests/%)
 TESTSUP_OBJ := $(TESTSUP_C:%.c=$(B)/%.o)
+TOOLSUP_OBJ := $(TOOLSUP_C:%.c=$(B)/%.o)
 SERVER   := $(if $(SRV_C),$(B)/bin/sslrl-server)
 
 .PHONY: all lib tools server test test-plain test-asan demo deps clean bench
@@ -104,13 +106,13 @@ $(B)/bin/sslrl-server: $(SRV_OBJ) $(B)/libsslrl.a $(B)/liblcmtypes.a
 	@mkdir -p $(dir $@)
 	$(CC) $(EXTRA) -o $@ $(SRV_OBJ) $(B)/libsslrl.a $(B)/liblcmtypes.a $(LDLIBS_ALL)
 
-$(B)/bin/%: $(B)/tools/%.o $(B)/libsslrl.a $(B)/liblcmtypes.a
+$(B)/bin/%: $(B)/tools/%.o $(TOOLSUP_OBJ) $(B)/libsslrl.a $(B)/liblcmtypes.a
 	@mkdir -p $(dir $@)
-	$(CC) $(EXTRA) -o $@ $< $(B)/libsslrl.a $(B)/liblcmtypes.a $(LDLIBS_ALL)
+	$(CC) $(EXTRA) -o $@ $< $(TOOLSUP_OBJ) $(B)/libsslrl.a $(B)/liblcmtypes.a $(LDLIBS_ALL)
 
-$(B)/tests/%: $(B)/tests/%.o $(TESTSUP_OBJ) $(B)/libsslrl.a $(B)/liblcmtypes.a
+$(B)/tests/%: $(B)/tests/%.o $(TESTSUP_OBJ) $(TOOLSUP_OBJ) $(B)/libsslrl.a $(B)/liblcmtypes.a
 	@mkdir -p $(dir $@)
-	$(CC) $(EXTRA) -o $@ $< $(TESTSUP_OBJ) $(B)/libsslrl.a $(B)/liblcmtypes.a -lcmocka $(LDLIBS_ALL)
+	$(CC) $(EXTRA) -o $@ $< $(TESTSUP_OBJ) $(TOOLSUP_OBJ) $(B)/libsslrl.a $(B)/liblcmtypes.a -lcmocka $(LDLIBS_ALL)
 
 # ---- tests -------------------------------------------------------------------
 # The tests run inside a private network namespace (tests/netns-run) so that

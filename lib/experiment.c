@@ -34,6 +34,16 @@ int sslrl_experiment_get(int id, sslrl_experiment *e)
     return SSLRL_OK;
 }
 
+int sslrl_experiment_for_world(int id, const sslrl_world_params *p, sslrl_experiment *e)
+{
+    int rc = sslrl_experiment_get(id, e);
+    if (rc != SSLRL_OK || !p || p->robot_model != SSLRL_ROBOT_SSL)
+        return p ? rc : SSLRL_EINVAL;
+    e->velocity_inputs = 1;
+    e->n_features = e->moving_ball ? 10 : 8;
+    return SSLRL_OK;
+}
+
 int sslrl_experiment_is_kick(const sslrl_experiment *e, int a)
 {
     return e && a >= e->n_actions - SSLRL_N_OMEGAS && a < e->n_actions;
@@ -100,6 +110,8 @@ int sslrl_experiment_start(const sslrl_experiment *e, const sslrl_world_params *
         double a = sslrl_rng_range(&rng, 0, 2 * M_PI);
         s->ball[2] = sp * cos(a);
         s->ball[3] = sp * sin(a);
+        s->ball_roll[0] = s->ball[2]; /* a rolling ball */
+        s->ball_roll[1] = s->ball[3];
     }
     if (e->keeper_mode == SSLRL_KEEPER_CONFINED) {
         s->keeper[0] = hx;
@@ -179,8 +191,23 @@ void sslrl_experiment_features(const sslrl_experiment *e, const sslrl_world_para
     x[2] = cos(v[1]);
     x[3] = sin(v[1]);
     x[4] = v[0];
-    for (int i = 3; i < e->n_vars; i++)
-        x[i + 2] = v[i];
+    if (!e->velocity_inputs) {
+        for (int i = 3; i < e->n_vars; i++)
+            x[i + 2] = v[i];
+        return;
+    }
+    /* The robot's velocity first, so that a stationary-ball net's inputs
+     * are the first inputs of the moving-ball experiment's (warm starts). */
+    double t[2];
+    sslrl_experiment_target(e, p, s, t);
+    double bt = atan2(t[1] - s->ball[1], t[0] - s->ball[0]), c = cos(bt), sn = sin(bt);
+    x[5] = s->robot_vel[0] * c + s->robot_vel[1] * sn;
+    x[6] = -s->robot_vel[0] * sn + s->robot_vel[1] * c;
+    x[7] = s->robot_vel[2];
+    if (e->moving_ball) {
+        x[8] = v[3];
+        x[9] = v[4];
+    }
 }
 
 int sslrl__experiment_step(const sslrl_experiment *e, sslrl_world *w, int a, int *n_first,
@@ -239,7 +266,7 @@ int sslrl_experiment_scripted_action(const sslrl_experiment *e, const sslrl_worl
     if (sslrl_world_ball_at_kicker(p, r, b) && fabs(turn) < 0.03)
         return n_moving + SSLRL_N_OMEGAS / 2; /* kick, omega 0 */
     /* The spot behind the ball; from the wrong side, a detour around it. */
-    double behind = p->robot_radius + p->ball_radius + 0.005;
+    double behind = sslrl_world_front_distance(p) + 0.005;
     double gx = b[0] - behind * ux, gy = b[1] - behind * uy;
     double rx = r[0] - b[0], ry = r[1] - b[1];
     if (rx * ux + ry * uy > -0.05) {
@@ -264,4 +291,6 @@ void sslrl_experiment_normalisation(const sslrl_experiment *e, double *offset, d
         offset[i] = i == 4 ? 1.0 : 0.0;
         scale[i] = i < 5 ? 1.0 : 1.0 / 1.5;
     }
+    if (e->velocity_inputs)
+        scale[7] = 1.0 / M_PI; /* the turning rate */
 }

@@ -23,6 +23,7 @@ struct sslrl_skill {
     int cand[SSLRL_MAX_ACTIONS];
     double cand_score[SSLRL_MAX_ACTIONS];
     double ball_xy[2 * SSLRL_MAX_SUBSTEPS];
+    double robot_xy[2 * SSLRL_MAX_SUBSTEPS];
 };
 
 int sslrl_skill_create(const sslrl_experiment *e, const sslrl_world_params *p, const sslrl_mlp *m,
@@ -73,16 +74,16 @@ const sslrl_experiment *sslrl_skill_experiment(const sslrl_skill *k) { return &k
 const sslrl_state *sslrl_skill_next_states(const sslrl_skill *k) { return k->next; }
 const double *sslrl_skill_q(const sslrl_skill *k) { return k->q; }
 
-/* Could the straight path of translation (vx, vy) from the robot's start
- * come within touching distance of the ghost ball at any substep run? */
-static int may_touch(const sslrl_skill *k, const double robot[3], const double vel[3], int n_run)
+/* Could the robot's path under translation command c from s come within
+ * touching distance of the ghost ball at any substep run? */
+static int may_touch(sslrl_skill *k, const sslrl_state *s, const sslrl_command *c, int n_run)
 {
     double td = sslrl__touch_distance(&k->p);
     double td2 = td * td;
+    sslrl__robot_path(&k->p, s, c, n_run, k->robot_xy);
     for (int i = 0; i < n_run; i++) {
-        double t = i * k->p.substep;
-        double dx = k->ball_xy[2 * i] - (robot[0] + vel[0] * t);
-        double dy = k->ball_xy[2 * i + 1] - (robot[1] + vel[1] * t);
+        double dx = k->ball_xy[2 * i] - k->robot_xy[2 * i];
+        double dy = k->ball_xy[2 * i + 1] - k->robot_xy[2 * i + 1];
         if (dx * dx + dy * dy < td2)
             return 1;
     }
@@ -95,20 +96,32 @@ static void fan_out(sslrl_skill *k, const sslrl_state *s, const sslrl_state *bas
 {
     for (int j = 0; j < SSLRL_N_OMEGAS; j++) {
         k->next[first + j] = *base;
-        sslrl__finish_robot(&k->p, &k->next[first + j], s->robot, &k->cmd[first + j], n);
+        sslrl__finish_robot(&k->p, &k->next[first + j], s, &k->cmd[first + j], n);
     }
 }
 
-/* The nine actions first..first+8 of one translation: one ODE rollout if
- * they may touch the ball, the ghost's ball otherwise. Returns the
- * rollouts run (0 or 1). */
+/* next[a] by a plain experiment step of action a from s. */
+static void rollout(sslrl_skill *k, const sslrl_state *s, int a)
+{
+    sslrl_world_set_state(k->w, s);
+    sslrl_experiment_step(&k->e, k->w, a);
+    sslrl_world_get_state(k->w, &k->next[a]);
+}
+
+/* The nine actions first..first+8 of one translation: the ghost's ball if
+ * they cannot touch it; else one ODE rollout for all nine when the body is
+ * round (the paper model: turning changes nothing physical), one each when
+ * it has a flat front (the SSL model). Returns the rollouts run. */
 static int translation(sslrl_skill *k, const sslrl_state *s, int first, const sslrl_state *ghost, int n_run)
 {
-    double vel[3];
-    sslrl__command_velocity(s->robot[2], &k->cmd[first], vel);
-    if (!may_touch(k, s->robot, vel, n_run)) {
+    if (!may_touch(k, s, &k->cmd[first], n_run)) {
         fan_out(k, s, ghost, first, n_run);
         return 0;
+    }
+    if (k->p.robot_model == SSLRL_ROBOT_SSL) {
+        for (int j = 0; j < SSLRL_N_OMEGAS; j++)
+            rollout(k, s, first + j);
+        return SSLRL_N_OMEGAS;
     }
     sslrl_state rep;
     sslrl_world_set_state(k->w, s);
@@ -175,6 +188,27 @@ static int kick_checks(sslrl_skill *k, int n_live)
     return checks;
 }
 
+/* The paper model's nine kick actions from one followed kick. */
+static int paper_kick(sslrl_skill *k, const sslrl_state *s, int n_moving)
+{
+    sslrl_state kicked;
+    int n1, followed;
+    sslrl_world_set_state(k->w, s);
+    sslrl__experiment_step(&k->e, k->w, n_moving, &n1, &followed);
+    sslrl_world_get_state(k->w, &kicked);
+    for (int j = 0; j < SSLRL_N_OMEGAS; j++) {
+        sslrl_state *nx = &k->next[n_moving + j];
+        *nx = kicked;
+        if (followed) {
+            sslrl_world_robot_pose(s->robot, &k->cmd[n_moving + j], n1 * k->p.substep, nx->robot);
+            nx->robot_vel[0] = nx->robot_vel[1] = nx->robot_vel[2] = 0.0;
+        } else {
+            sslrl__finish_robot(&k->p, nx, s, &k->cmd[n_moving + j], n1);
+        }
+    }
+    return 1;
+}
+
 int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out)
 {
     if (!k || !s || !out || s->outcome != SSLRL_OUTCOME_NONE ||
@@ -191,23 +225,15 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
     sslrl_world_get_state(k->w, &ghost);
     rollouts++;
 
-    /* 2. The kick, once for all nine kick actions, when it reaches the ball. */
+    /* 2. The kick, when it reaches the ball: followed once for all nine
+     * kick actions with a round body, once each with a flat front. */
     if (!s->kicked && sslrl_world_ball_at_kicker(&k->p, s->robot, s->ball)) {
-        sslrl_state kicked;
-        int n1, followed;
-        sslrl_world_set_state(k->w, s);
-        sslrl__experiment_step(e, k->w, n_moving, &n1, &followed);
-        sslrl_world_get_state(k->w, &kicked);
-        rollouts++;
-        for (int j = 0; j < SSLRL_N_OMEGAS; j++) {
-            sslrl_state *nx = &k->next[n_moving + j];
-            *nx = kicked;
-            if (followed) {
-                sslrl_world_robot_pose(s->robot, &k->cmd[n_moving + j], n1 * k->p.substep, nx->robot);
-                nx->robot_vel[0] = nx->robot_vel[1] = nx->robot_vel[2] = 0.0;
-            } else {
-                sslrl__finish_robot(&k->p, nx, s->robot, &k->cmd[n_moving + j], n1);
-            }
+        if (k->p.robot_model == SSLRL_ROBOT_SSL) {
+            for (int j = 0; j < SSLRL_N_OMEGAS; j++)
+                rollout(k, s, n_moving + j);
+            rollouts += SSLRL_N_OMEGAS;
+        } else {
+            rollouts += paper_kick(k, s, n_moving);
         }
     } else {
         rollouts += translation(k, s, n_moving, &ghost, n_run); /* turning in place */

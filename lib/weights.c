@@ -47,6 +47,11 @@ static const dfield world_doubles[] = {
     WD(wall_restitution), WD(robot_restitution), WD(keeper_max_speed),
     WD(keeper_max_accel), WD(keeper_reaction), WD(episode_limit),
 };
+/* Version 2: the robot model (a u32) and the SSL model's parameters. */
+static const dfield robot_doubles[] = {
+    WD(robot_accel), WD(robot_alpha), WD(kicker_distance), WD(kick_zone), WD(kick_speed),
+    WD(kick_damp), WD(ball_slide_decel), WD(ball_spin_gain), WD(ball_drag), WD(robot_friction),
+};
 #undef WD
 #define N_OF(a) (sizeof(a) / sizeof((a)[0]))
 
@@ -54,7 +59,8 @@ static const dfield world_doubles[] = {
  * SSLRL_WEIGHTS_VERSION bumped); these catch the struct growing (LP64). */
 _Static_assert(sizeof(sslrl_field) == 11 * sizeof(double),
                "sslrl_field changed: update lib/weights.c and docs/WEIGHTS.md");
-_Static_assert(sizeof(sslrl_world_params) == sizeof(sslrl_field) + 18 * sizeof(double),
+_Static_assert(sizeof(sslrl_world_params) == sizeof(sslrl_field) + 18 * sizeof(double) + 8 +
+                   10 * sizeof(double),
                "sslrl_world_params changed: update lib/weights.c and docs/WEIGHTS.md");
 _Static_assert(sizeof(sslrl_train_meta) == 96,
                "sslrl_train_meta changed: update lib/weights.c and docs/WEIGHTS.md");
@@ -62,7 +68,9 @@ _Static_assert(sizeof(sslrl_train_meta) == 96,
 /* Byte sizes of the fixed header: magic, version, experiment, world params
  * (6 + 4 doubles and the u32 shape, then 18 doubles), train meta (u64, 2 x
  * i32, 4 doubles, i32), layer count. */
-#define WORLD_BYTES ((N_OF(field_before_shape) + N_OF(field_after_shape) + N_OF(world_doubles)) * 8 + 4)
+#define WORLD_BYTES                                                                              \
+    ((N_OF(field_before_shape) + N_OF(field_after_shape) + N_OF(world_doubles) +                 \
+      N_OF(robot_doubles)) * 8 + 4 + 4)
 #define META_BYTES (8 + 4 + 4 + 4 * 8 + 4 + 4 * 4 + 3 * 8)
 #define OFF_VERSION 8
 #define OFF_EXPERIMENT 12
@@ -70,7 +78,7 @@ _Static_assert(sizeof(sslrl_train_meta) == 96,
 #define OFF_META (OFF_WORLD + WORLD_BYTES)
 #define OFF_LAYERS (OFF_META + META_BYTES)
 #define FIXED_BYTES (OFF_LAYERS + 4)
-_Static_assert(FIXED_BYTES == 340, "header layout changed: update docs/WEIGHTS.md");
+_Static_assert(FIXED_BYTES == 424, "header layout changed: update docs/WEIGHTS.md");
 
 /* ---- CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320) ---------------- */
 
@@ -170,6 +178,9 @@ static void put_world(uint8_t **p, const sslrl_world_params *w)
         put_f64(p, dfield_get(&w->field, &field_after_shape[i]));
     for (size_t i = 0; i < N_OF(world_doubles); i++)
         put_f64(p, dfield_get(w, &world_doubles[i]));
+    put_u32(p, (uint32_t)w->robot_model);
+    for (size_t i = 0; i < N_OF(robot_doubles); i++)
+        put_f64(p, dfield_get(w, &robot_doubles[i]));
 }
 
 /* Decodes the world params; returns the name of the first impossible field
@@ -199,6 +210,16 @@ static const char *get_world(const uint8_t **p, sslrl_world_params *w)
         *d = get_f64(p);
         if (!bad && !isfinite(*d))
             bad = world_doubles[i].name;
+    }
+    uint32_t model = get_u32(p);
+    if (!bad && model != SSLRL_ROBOT_PAPER && model != SSLRL_ROBOT_SSL)
+        bad = "robot_model";
+    w->robot_model = model == SSLRL_ROBOT_SSL ? SSLRL_ROBOT_SSL : SSLRL_ROBOT_PAPER;
+    for (size_t i = 0; i < N_OF(robot_doubles); i++) {
+        double *d = dfield_ptr(w, &robot_doubles[i]);
+        *d = get_f64(p);
+        if (!bad && !isfinite(*d))
+            bad = robot_doubles[i].name;
     }
     return bad;
 }
@@ -273,10 +294,10 @@ static void get_meta(const uint8_t **p, sslrl_train_meta *t)
     t->guide = get_f64(p);
 }
 
-static int feature_count(int experiment)
+static int feature_count(int experiment, const sslrl_world_params *w)
 {
     sslrl_experiment e;
-    return sslrl_experiment_get(experiment, &e) == SSLRL_OK ? e.n_features : -1;
+    return sslrl_experiment_for_world(experiment, w, &e) == SSLRL_OK ? e.n_features : -1;
 }
 
 /* ---- save ------------------------------------------------------------------ */
@@ -317,7 +338,7 @@ int sslrl_weights_save(const char *path, const sslrl_mlp *m, const sslrl_weights
         return SSLRL_EINVAL;
     const int n_layers = sslrl_mlp_n_layers(m);
     const int n_in = sslrl_mlp_size(m, 0);
-    if (n_layers < 2 || n_in != feature_count(meta->experiment))
+    if (n_layers < 2 || n_in != feature_count(meta->experiment, &meta->world))
         return SSLRL_EINVAL;
     /* never write what load would refuse */
     uint8_t probe[WORLD_BYTES], *pp = probe;
@@ -560,7 +581,7 @@ static int parse(const char *path, const uint8_t *buf, size_t len, int expect, i
                 expect);
         return SSLRL_EMISMATCH;
     }
-    const int nf = feature_count(mt.experiment);
+    const int nf = feature_count(mt.experiment, &mt.world);
     if (sizes[0] != nf) {
         set_err(err, errlen, "%s: the net has %d inputs, experiment %d needs %d", path, sizes[0],
                 mt.experiment, nf);

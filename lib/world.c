@@ -16,6 +16,16 @@
 #define TOUCH_MARGIN 1e-3 /* metres added to the contact distance when the
                              lookahead decides an action cannot touch */
 
+/* The SSL model's fitted defaults (docs/MODEL.md: fitted to grSim traces). */
+#define SSL_ROBOT_ACCEL 2.3
+#define SSL_ROBOT_ALPHA 33.0
+#define SSL_BALL_ROLL_DECEL 0.08
+#define SSL_BALL_SLIDE_DECEL 8.55
+#define SSL_BALL_SPIN_GAIN 2.5
+#define SSL_BALL_DRAG 0.81
+#define SSL_ROBOT_FRICTION 0.8
+#define SSL_ROBOT_RESTITUTION 0.16
+
 struct sslrl_world {
     sslrl_world_params p;
     dWorldID world;
@@ -145,6 +155,47 @@ int sslrl_field_defense_border(const sslrl_field *f, double x, double y, double 
 
 /* ---- parameters ------------------------------------------------------------- */
 
+int sslrl_robot_model_parse(const char *name, sslrl_robot_model *out)
+{
+    if (!name || !out)
+        return SSLRL_EINVAL;
+    if (strcasecmp(name, "paper") == 0)
+        *out = SSLRL_ROBOT_PAPER;
+    else if (strcasecmp(name, "ssl") == 0)
+        *out = SSLRL_ROBOT_SSL;
+    else
+        return SSLRL_EINVAL;
+    return SSLRL_OK;
+}
+
+const char *sslrl_robot_model_name(int model)
+{
+    return model == SSLRL_ROBOT_PAPER ? "paper" : model == SSLRL_ROBOT_SSL ? "ssl" : "unknown";
+}
+
+void sslrl_world_params_init(sslrl_world_params *p, sslrl_field_preset preset, sslrl_robot_model model)
+{
+    sslrl_world_params_default(p, preset);
+    if (model != SSLRL_ROBOT_SSL)
+        return;
+    /* grSim's Parsian robot and ball (docs/MODEL.md gives each source). */
+    p->robot_model = SSLRL_ROBOT_SSL;
+    p->robot_height = 0.147;
+    p->ball_mass = 0.043;
+    p->robot_accel = SSL_ROBOT_ACCEL;
+    p->robot_alpha = SSL_ROBOT_ALPHA;
+    p->kicker_distance = 0.0805;
+    p->kick_zone = 0.0315;
+    p->kick_speed = 6.0;
+    p->kick_damp = 0.2;
+    p->ball_decel = SSL_BALL_ROLL_DECEL;
+    p->ball_slide_decel = SSL_BALL_SLIDE_DECEL;
+    p->ball_spin_gain = SSL_BALL_SPIN_GAIN;
+    p->ball_drag = SSL_BALL_DRAG;
+    p->robot_friction = SSL_ROBOT_FRICTION;
+    p->robot_restitution = SSL_ROBOT_RESTITUTION;
+}
+
 void sslrl_world_params_default(sslrl_world_params *p, sslrl_field_preset preset)
 {
     memset(p, 0, sizeof *p);
@@ -201,6 +252,17 @@ int sslrl_world_params_check(const sslrl_world_params *p)
     double n = p->decision_step / p->substep;
     if (fabs(n - floor(n + 0.5)) > 1e-9 || n < 1 || n > SSLRL_MAX_SUBSTEPS)
         return SSLRL_EINVAL;
+    if (p->robot_model == SSLRL_ROBOT_PAPER)
+        return SSLRL_OK;
+    if (p->robot_model != SSLRL_ROBOT_SSL || !pos(p->robot_accel) || !pos(p->robot_alpha) ||
+        !pos(p->kicker_distance) || p->kicker_distance >= p->robot_radius || !pos(p->kick_zone) ||
+        !pos(p->kick_speed) || p->kick_speed > p->ball_max_speed || !isfinite(p->kick_damp) ||
+        p->kick_damp < 0 || p->kick_damp > 1 || !pos(p->ball_slide_decel) ||
+        !pos(p->ball_spin_gain) || !isfinite(p->ball_drag) || p->ball_drag < 0 ||
+        !isfinite(p->robot_friction) || p->robot_friction < 0 ||
+        p->kicker_half_width > sqrt(p->robot_radius * p->robot_radius -
+                                    p->kicker_distance * p->kicker_distance))
+        return SSLRL_EINVAL;
     return SSLRL_OK;
 }
 
@@ -239,16 +301,89 @@ int sslrl_world_ball_at_kicker(const sslrl_world_params *p, const double robot[3
     double dx = ball[0] - robot[0], dy = ball[1] - robot[1];
     double c = cos(robot[2]), s = sin(robot[2]);
     double fx = dx * c + dy * s, fy = -dx * s + dy * c;
+    if (p->robot_model == SSLRL_ROBOT_SSL)
+        return fabs(fx - p->kicker_distance) < p->kick_zone && fabs(fy) < p->kicker_half_width;
     double reach = p->robot_radius + p->ball_radius + p->kick_reach;
     return fx > 0 && fabs(fy) <= p->kicker_half_width && dx * dx + dy * dy <= reach * reach;
 }
 
-void sslrl__finish_robot(const sslrl_world_params *p, sslrl_state *s, const double start[3],
+double sslrl_world_front_distance(const sslrl_world_params *p)
+{
+    return (p->robot_model == SSLRL_ROBOT_SSL ? p->kicker_distance : p->robot_radius) + p->ball_radius;
+}
+
+/* One substep of the SSL robot: its velocity moves towards the commanded
+ * one by at most robot_accel * dt (as a vector) and robot_alpha * dt; the
+ * pose moves by the substep's mean velocity. */
+static void ssl_robot_substep(const sslrl_world_params *p, const double vdes[3], double pose[3],
+                              double vel[3])
+{
+    const double dt = p->substep;
+    double dx = vdes[0] - vel[0], dy = vdes[1] - vel[1], d = sqrt(dx * dx + dy * dy);
+    double lim = p->robot_accel * dt, nv[3];
+    if (d > lim) {
+        nv[0] = vel[0] + dx * (lim / d);
+        nv[1] = vel[1] + dy * (lim / d);
+    } else {
+        nv[0] = vdes[0];
+        nv[1] = vdes[1];
+    }
+    double dw = vdes[2] - vel[2], wl = p->robot_alpha * dt;
+    nv[2] = dw > wl ? vel[2] + wl : dw < -wl ? vel[2] - wl : vdes[2];
+    pose[0] += 0.5 * (vel[0] + nv[0]) * dt;
+    pose[1] += 0.5 * (vel[1] + nv[1]) * dt;
+    pose[2] = sslrl_wrap_angle(pose[2] + 0.5 * (vel[2] + nv[2]) * dt);
+    vel[0] = nv[0];
+    vel[1] = nv[1];
+    vel[2] = nv[2];
+}
+
+void sslrl_world_robot_motion(const sslrl_world_params *p, const sslrl_state *s, const sslrl_command *c,
+                              int n, double pose[3], double vel[3])
+{
+    if (p->robot_model != SSLRL_ROBOT_SSL) {
+        double start[3] = {s->robot[0], s->robot[1], s->robot[2]};
+        sslrl_world_robot_pose(start, c, n * p->substep, pose);
+        sslrl__command_velocity(start[2], c, vel);
+        return;
+    }
+    double vdes[3];
+    sslrl__command_velocity(s->robot[2], c, vdes);
+    double ps[3] = {s->robot[0], s->robot[1], s->robot[2]};
+    double vs[3] = {s->robot_vel[0], s->robot_vel[1], s->robot_vel[2]};
+    for (int k = 0; k < n; k++)
+        ssl_robot_substep(p, vdes, ps, vs);
+    memcpy(pose, ps, sizeof ps);
+    memcpy(vel, vs, sizeof vs);
+}
+
+void sslrl__robot_path(const sslrl_world_params *p, const sslrl_state *s, const sslrl_command *c,
+                       int n, double *xy)
+{
+    double vdes[3];
+    sslrl__command_velocity(s->robot[2], c, vdes);
+    if (p->robot_model != SSLRL_ROBOT_SSL) {
+        for (int i = 0; i < n; i++) {
+            double pose[3];
+            sslrl_world_robot_pose(s->robot, c, i * p->substep, pose);
+            xy[2 * i] = pose[0];
+            xy[2 * i + 1] = pose[1];
+        }
+        return;
+    }
+    double ps[3] = {s->robot[0], s->robot[1], s->robot[2]};
+    double vs[3] = {s->robot_vel[0], s->robot_vel[1], s->robot_vel[2]};
+    for (int i = 0; i < n; i++) {
+        xy[2 * i] = ps[0];
+        xy[2 * i + 1] = ps[1];
+        ssl_robot_substep(p, vdes, ps, vs);
+    }
+}
+
+void sslrl__finish_robot(const sslrl_world_params *p, sslrl_state *s, const sslrl_state *from,
                          const sslrl_command *c, int n_run)
 {
-    double t = n_run * p->substep;
-    sslrl_world_robot_pose(start, c, t, s->robot);
-    sslrl__command_velocity(start[2], c, s->robot_vel);
+    sslrl_world_robot_motion(p, from, c, n_run, s->robot, s->robot_vel);
     if (s->outcome != SSLRL_OUTCOME_NONE)
         return;
     const sslrl_field *f = &p->field;
@@ -373,6 +508,7 @@ static int finite_n(const double *v, int n)
 int sslrl_world_set_state(sslrl_world *w, const sslrl_state *s)
 {
     if (!w || !s || !finite_n(s->ball, 4) || !finite_n(s->robot, 3) || !finite_n(s->robot_vel, 3) ||
+        !finite_n(s->ball_roll, 2) ||
         !finite_n(s->keeper, 4) || !finite_n(s->keeper_home, 2) || !isfinite(s->time) ||
         !isfinite(s->touch_time) || s->keeper_mode < SSLRL_KEEPER_NONE ||
         s->keeper_mode > SSLRL_KEEPER_SMARTER || s->outcome < 0 || s->outcome >= SSLRL_OUTCOME_COUNT)
@@ -513,6 +649,138 @@ static void ball_checks(const sslrl_world_params *p, sslrl_state *s, int hit_kee
         s->outcome = SSLRL_OUTCOME_SHORT;
 }
 
+/* The SSL robot's contact with the ball: its body is a cylinder of
+ * robot_radius cut flat at kicker_distance in front. Adds an ODE contact
+ * when the ball overlaps the body and is not already moving away from it
+ * (a separating contact pushes nothing). Returns 1 if a contact was made. */
+static int ssl_robot_contact(sslrl_world *w, const double pose[3], const double rvel[3])
+{
+    const sslrl_world_params *p = &w->p;
+    const sslrl_state *s = &w->s;
+    double c = cos(pose[2]), sn = sin(pose[2]);
+    double dx = s->ball[0] - pose[0], dy = s->ball[1] - pose[1];
+    double lx = dx * c + dy * sn, ly = -dx * sn + dy * c;
+    double R = p->robot_radius, F = p->kicker_distance, half = sqrt(R * R - F * F);
+    double nx, ny, dist; /* outward normal (robot frame) and distance to the body */
+    double d = sqrt(lx * lx + ly * ly);
+    if (lx >= F && fabs(ly) <= half) {
+        nx = 1;
+        ny = 0;
+        dist = lx - F;
+    } else if (d > 0 && R * lx / d <= F) {
+        nx = lx / d;
+        ny = ly / d;
+        dist = d - R;
+    } else {
+        double cy = ly >= 0 ? half : -half, ex = lx - F, ey = ly - cy;
+        double e = sqrt(ex * ex + ey * ey);
+        if (e <= 0)
+            return 0;
+        nx = ex / e;
+        ny = ey / e;
+        dist = e;
+    }
+    if (dist >= p->ball_radius)
+        return 0;
+    double wx = nx * c - ny * sn, wy = nx * sn + ny * c; /* the normal in the field */
+    double px = s->ball[0] - wx * p->ball_radius, py = s->ball[1] - wy * p->ball_radius;
+    /* The body's velocity at the contact point: translation plus turning. */
+    double vx = rvel[0] - rvel[2] * (py - pose[1]), vy = rvel[1] + rvel[2] * (px - pose[0]);
+    if ((s->ball[2] - vx) * wx + (s->ball[3] - vy) * wy > 0)
+        return 0;
+    dContact ct;
+    memset(&ct, 0, sizeof ct);
+    ct.geom.pos[0] = px;
+    ct.geom.pos[1] = py;
+    ct.geom.pos[2] = p->ball_radius;
+    ct.geom.normal[0] = wx;
+    ct.geom.normal[1] = wy;
+    ct.geom.depth = p->ball_radius - dist;
+    ct.geom.g1 = w->gball;
+    ct.geom.g2 = w->grobot;
+    ct.surface.mode = dContactBounce | dContactApprox1;
+    ct.surface.mu = p->robot_friction;
+    ct.surface.bounce = p->robot_restitution;
+    ct.surface.bounce_vel = 0.01;
+    dJointID j = dJointCreateContact(w->world, w->contacts, &ct);
+    dJointAttach(j, w->ball, w->robot);
+    return 1;
+}
+
+/* The SSL ball's own velocity change over one substep (ground friction and
+ * drag, contacts aside), and the new rolling velocity of its spin. A
+ * sliding ball (velocity apart from its rolling velocity) slows by
+ * ball_slide_decel while its spin catches up ball_spin_gain times as
+ * fast; a rolling one slows by ball_decel; both lose ball_drag * speed. */
+static void ssl_ball_friction(const sslrl_world_params *p, const sslrl_state *s, double dv[2],
+                              double roll[2])
+{
+    const double dt = p->substep, *v = &s->ball[2], *u = s->ball_roll;
+    double sx = v[0] - u[0], sy = v[1] - u[1], slip = sqrt(sx * sx + sy * sy);
+    double sp = sqrt(v[0] * v[0] + v[1] * v[1]);
+    double g = p->ball_spin_gain, as = p->ball_slide_decel * dt;
+    if (slip > 1e-9) {
+        if (slip <= (1 + g) * as) { /* rolls before the substep ends */
+            roll[0] = (g * v[0] + u[0]) / (1 + g);
+            roll[1] = (g * v[1] + u[1]) / (1 + g);
+            dv[0] = roll[0] - v[0];
+            dv[1] = roll[1] - v[1];
+        } else {
+            dv[0] = -as * sx / slip - p->ball_drag * dt * v[0];
+            dv[1] = -as * sy / slip - p->ball_drag * dt * v[1];
+            roll[0] = u[0] + g * as * sx / slip;
+            roll[1] = u[1] + g * as * sy / slip;
+        }
+        return;
+    }
+    double dec = (p->ball_decel + p->ball_drag * sp) * dt;
+    if (sp <= dec) {
+        dv[0] = -v[0];
+        dv[1] = -v[1];
+    } else {
+        dv[0] = -dec * v[0] / sp;
+        dv[1] = -dec * v[1] / sp;
+    }
+    roll[0] = v[0] + dv[0];
+    roll[1] = v[1] + dv[1];
+}
+
+/* The paper model's ball force for one substep: constant rolling
+ * deceleration, or a stop when the ball would turn back. */
+static void paper_ball_friction(sslrl_world *w, int kicking)
+{
+    const sslrl_world_params *p = &w->p;
+    const double *b = w->s.ball;
+    double sp = sqrt(b[2] * b[2] + b[3] * b[3]);
+    if (sp <= 0)
+        return;
+    if (sp <= p->ball_decel * p->substep && !kicking) {
+        dBodySetLinearVel(w->ball, 0, 0, 0);
+    } else {
+        double fr = p->ball_mass * p->ball_decel / sp;
+        dBodyAddForce(w->ball, -fr * b[2], -fr * b[3], 0);
+    }
+}
+
+/* Is the ball close enough to (x, y) that a robot body there may touch it? */
+static int near_body(const sslrl_world_params *p, const double *ball, double x, double y)
+{
+    double dx = ball[0] - x, dy = ball[1] - y, r = p->robot_radius + p->ball_radius + 0.05;
+    return dx * dx + dy * dy < r * r;
+}
+
+/* The SSL kick: grSim's, the ball's velocity set at once to kick_speed
+ * along the heading, less kick_damp of its own speed along it; its
+ * sideways speed and its spin stay. */
+static void ssl_kick(const sslrl_world_params *p, sslrl_state *s, double heading)
+{
+    double dx = cos(heading), dy = sin(heading);
+    double vn = s->ball[2] * dx + s->ball[3] * dy, vt = -s->ball[2] * dy + s->ball[3] * dx;
+    double along = p->kick_speed - p->kick_damp * vn;
+    s->ball[2] = along * dx - vt * dy;
+    s->ball[3] = along * dy + vt * dx;
+}
+
 /* Runs the substeps of one decision; returns how many ran. with_robot = 0
  * leaves the agent out of the ball's collisions (the ghost rollout). */
 static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, double *ball_xy)
@@ -520,28 +788,34 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
     const sslrl_world_params *p = &w->p;
     sslrl_state *s = &w->s;
     const double dt = p->substep;
-    double start[3] = {s->robot[0], s->robot[1], s->robot[2]};
-    double vel[3], pose[3];
-    sslrl__command_velocity(start[2], c, vel);
+    const int ssl = p->robot_model == SSLRL_ROBOT_SSL;
+    const sslrl_state from = *s;
+    double vel[3], pose[3] = {s->robot[0], s->robot[1], s->robot[2]};
+    double rvel[3] = {s->robot_vel[0], s->robot_vel[1], s->robot_vel[2]};
+    sslrl__command_velocity(from.robot[2], c, vel);
 
     /* The kick: decided once, at the start of the step. */
     int kick_sub = 0;
     double kick_fx = 0, kick_fy = 0;
-    if (with_robot && c->kick && !s->kicked && sslrl_world_ball_at_kicker(p, start, s->ball)) {
-        int n_kick = (int)ceil(p->kick_duration / dt - 1e-9);
-        double dv = p->kick_force * p->kick_duration / p->ball_mass;
-        double hx = cos(start[2]), hy = sin(start[2]);
-        double u = s->ball[2] * hx + s->ball[3] * hy;
-        double v2 = s->ball[2] * s->ball[2] + s->ball[3] * s->ball[3];
-        double vm = p->ball_max_speed;
-        double disc = u * u - v2 + vm * vm;
-        double dv_max = disc > 0 ? -u + sqrt(disc) : 0;
-        if (dv > dv_max)
-            dv = dv_max > 0 ? dv_max : 0;
-        double force = dv * p->ball_mass / (n_kick * dt);
-        kick_fx = force * hx;
-        kick_fy = force * hy;
-        kick_sub = n_kick;
+    if (with_robot && c->kick && !s->kicked && sslrl_world_ball_at_kicker(p, from.robot, s->ball)) {
+        if (ssl) {
+            ssl_kick(p, s, from.robot[2]);
+        } else {
+            int n_kick = (int)ceil(p->kick_duration / dt - 1e-9);
+            double dv = p->kick_force * p->kick_duration / p->ball_mass;
+            double hx = cos(from.robot[2]), hy = sin(from.robot[2]);
+            double u = s->ball[2] * hx + s->ball[3] * hy;
+            double v2 = s->ball[2] * s->ball[2] + s->ball[3] * s->ball[3];
+            double vm = p->ball_max_speed;
+            double disc = u * u - v2 + vm * vm;
+            double dv_max = disc > 0 ? -u + sqrt(disc) : 0;
+            if (dv > dv_max)
+                dv = dv_max > 0 ? dv_max : 0;
+            double force = dv * p->ball_mass / (n_kick * dt);
+            kick_fx = force * hx;
+            kick_fy = force * hy;
+            kick_sub = n_kick;
+        }
         s->kicked = 1;
         if (s->touch_time < 0)
             s->touch_time = s->time;
@@ -553,8 +827,21 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
             ball_xy[2 * k] = s->ball[0];
             ball_xy[2 * k + 1] = s->ball[1];
         }
-        sslrl_world_robot_pose(start, c, k * dt, pose);
-        place_kinematic(w->robot, pose[0], pose[1], p->robot_height / 2, vel[0], vel[1]);
+        /* The robot over this substep: where it starts, how fast it goes. */
+        double rv[3] = {vel[0], vel[1], vel[2]}, at[3];
+        if (ssl) {
+            memcpy(at, pose, sizeof at);
+            double nv[3] = {rvel[0], rvel[1], rvel[2]};
+            ssl_robot_substep(p, vel, pose, nv);
+            for (int i = 0; i < 3; i++)
+                rv[i] = 0.5 * (rvel[i] + nv[i]);
+            memcpy(rvel, nv, sizeof rvel);
+            place_kinematic(w->robot, at[0], at[1], p->robot_height / 2, rv[0], rv[1]);
+            dBodySetAngularVel(w->robot, 0, 0, rv[2]);
+        } else {
+            sslrl_world_robot_pose(from.robot, c, k * dt, at);
+            place_kinematic(w->robot, at[0], at[1], p->robot_height / 2, vel[0], vel[1]);
+        }
         int has_keeper = s->keeper_mode != SSLRL_KEEPER_NONE;
         if (has_keeper) {
             keeper_move(p, s, dt);
@@ -566,38 +853,58 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
         dBodySetPosition(w->ball, s->ball[0], s->ball[1], p->ball_radius);
         dBodySetLinearVel(w->ball, s->ball[2], s->ball[3], 0);
 
-        for (int i = 0; i < w->n_walls; i++)
-            collide_ball(w, w->walls[i], NULL, p->wall_restitution);
-        int hit_robot = with_robot ? collide_ball(w, w->grobot, w->robot, p->robot_restitution) : 0;
-        int hit_keeper = has_keeper ? collide_ball(w, w->gkeeper, w->keeper, p->robot_restitution) : 0;
+        /* Contacts. Only a ball near a goal line can reach a wall or post
+         * before the state turns terminal, and only one near a body can
+         * touch it: elsewhere ODE would find no contact. */
+        int n_contacts = 0;
+        if (fabs(s->ball[0]) > p->field.length / 2 - 0.1 || fabs(s->ball[1]) > p->field.width / 2 - 0.1)
+            for (int i = 0; i < w->n_walls; i++)
+                n_contacts += collide_ball(w, w->walls[i], NULL, p->wall_restitution);
+        int hit_robot = 0;
+        if (with_robot && near_body(p, s->ball, at[0], at[1]))
+            hit_robot = ssl ? ssl_robot_contact(w, at, rv)
+                            : collide_ball(w, w->grobot, w->robot, p->robot_restitution);
+        int hit_keeper = has_keeper && near_body(p, s->ball, s->keeper[0], s->keeper[1])
+                             ? collide_ball(w, w->gkeeper, w->keeper, p->robot_restitution)
+                             : 0;
+        n_contacts += hit_robot + hit_keeper;
         if (hit_robot && s->touch_time < 0)
             s->touch_time = s->time;
 
-        double sp = sqrt(s->ball[2] * s->ball[2] + s->ball[3] * s->ball[3]);
-        if (sp > 0) {
-            if (sp <= p->ball_decel * dt && k >= kick_sub) {
-                dBodySetLinearVel(w->ball, 0, 0, 0);
+        if (ssl) {
+            double dv[2], roll[2];
+            ssl_ball_friction(p, s, dv, roll);
+            s->ball_roll[0] = roll[0];
+            s->ball_roll[1] = roll[1];
+            if (n_contacts == 0) {
+                /* No contact: the free motion ODE would integrate. */
+                s->ball[2] += dv[0];
+                s->ball[3] += dv[1];
+                s->ball[0] += s->ball[2] * dt;
+                s->ball[1] += s->ball[3] * dt;
             } else {
-                double fr = p->ball_mass * p->ball_decel / sp;
-                dBodyAddForce(w->ball, -fr * s->ball[2], -fr * s->ball[3], 0);
+                dBodyAddForce(w->ball, p->ball_mass * dv[0] / dt, p->ball_mass * dv[1] / dt, 0);
             }
+        } else {
+            paper_ball_friction(w, k < kick_sub);
+            if (k < kick_sub)
+                dBodyAddForce(w->ball, kick_fx, kick_fy, 0);
         }
-        if (k < kick_sub)
-            dBodyAddForce(w->ball, kick_fx, kick_fy, 0);
 
-        dWorldStep(w->world, dt);
-        dJointGroupEmpty(w->contacts);
-
-        const dReal *bp = dBodyGetPosition(w->ball);
-        const dReal *bv = dBodyGetLinearVel(w->ball);
-        s->ball[0] = bp[0];
-        s->ball[1] = bp[1];
-        s->ball[2] = bv[0];
-        s->ball[3] = bv[1];
-        dBodySetQuaternion(w->ball, (dQuaternion){1, 0, 0, 0});
-        dBodySetAngularVel(w->ball, 0, 0, 0);
-        dBodySetForce(w->ball, 0, 0, 0);
-        dBodySetTorque(w->ball, 0, 0, 0);
+        if (!ssl || n_contacts > 0) {
+            dWorldStep(w->world, dt);
+            dJointGroupEmpty(w->contacts);
+            const dReal *bp = dBodyGetPosition(w->ball);
+            const dReal *bv = dBodyGetLinearVel(w->ball);
+            s->ball[0] = bp[0];
+            s->ball[1] = bp[1];
+            s->ball[2] = bv[0];
+            s->ball[3] = bv[1];
+            dBodySetQuaternion(w->ball, (dQuaternion){1, 0, 0, 0});
+            dBodySetAngularVel(w->ball, 0, 0, 0);
+            dBodySetForce(w->ball, 0, 0, 0);
+            dBodySetTorque(w->ball, 0, 0, 0);
+        }
         if (has_keeper)
             keeper_advance(p, s, dt);
         s->time += dt;
@@ -614,9 +921,9 @@ int sslrl_world_step(sslrl_world *w, const sslrl_command *c)
     if (w->s.outcome != SSLRL_OUTCOME_NONE)
         return SSLRL_OK;
     ode_thread();
-    double start[3] = {w->s.robot[0], w->s.robot[1], w->s.robot[2]};
+    const sslrl_state from = w->s;
     w->last_n = run_substeps(w, c, 1, NULL);
-    sslrl__finish_robot(&w->p, &w->s, start, c, w->last_n);
+    sslrl__finish_robot(&w->p, &w->s, &from, c, w->last_n);
     return SSLRL_OK;
 }
 

@@ -8,11 +8,15 @@
 
 /* The field-frame velocity (vx, vy, omega) of command c from heading. */
 void sslrl__command_velocity(double heading, const sslrl_command *c, double vel[3]);
-/* Sets the agent's pose and velocity after n_run substeps of c begun at
- * start, then (if the state is not yet terminal) the robot's terminal
- * checks: out of the field, in the defense area, time limit. */
-void sslrl__finish_robot(const sslrl_world_params *p, sslrl_state *s, const double start[3],
+/* Sets the agent's pose and velocity after n_run substeps of c begun in
+ * state `from`, then (if the state is not yet terminal) the robot's
+ * terminal checks: out of the field, in the defense area, time limit. */
+void sslrl__finish_robot(const sslrl_world_params *p, sslrl_state *s, const sslrl_state *from,
                          const sslrl_command *c, int n_run);
+/* The agent's centre at the start of each of n substeps of c begun in s
+ * (2 n doubles): where every rollout puts it for that substep's contacts. */
+void sslrl__robot_path(const sslrl_world_params *p, const sslrl_state *s, const sslrl_command *c,
+                       int n, double *xy);
 /* Centre distance below which the agent may touch the ball (contact
  * distance plus a safety margin). */
 double sslrl__touch_distance(const sslrl_world_params *p);

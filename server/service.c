@@ -165,7 +165,7 @@ static int load_one(srv_skillset *set, const char *path, const sslrl_field *fiel
     int e = meta.experiment;
     sslrl_experiment ex;
     char a[96], b[96];
-    if (sslrl_experiment_get(e, &ex) != SSLRL_OK) {
+    if (sslrl_experiment_for_world(e, &meta.world, &ex) != SSLRL_OK) {
         set_err(err, errlen, "%s: experiment %d is not one of 1..6", path, e);
         rc = SSLRL_EFORMAT;
     } else if (set->have[e]) {
@@ -353,6 +353,8 @@ int srv_request_to_job(const sslrl_skill_request_t *rq, const srv_skillset *set,
     s->ball[1] = g * ball[1];
     s->ball[2] = g * ball[2];
     s->ball[3] = g * ball[3];
+    s->ball_roll[0] = s->ball[2]; /* vision cannot see spin: a rolling ball */
+    s->ball_roll[1] = s->ball[3];
     s->robot[0] = g * robot[0];
     s->robot[1] = g * robot[1];
     s->robot[2] = g > 0 ? robot[2] : sslrl_wrap_angle(robot[2] + M_PI);

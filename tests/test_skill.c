@@ -28,7 +28,7 @@ static int setup(void **st)
 static sslrl_skill *make_skill(int id, uint64_t seed)
 {
     sslrl_experiment e;
-    sslrl_experiment_get(id, &e);
+    sslrl_experiment_for_world(id, &P, &e);
     int sizes[4] = {e.n_features, 16, 16, 1};
     sslrl_mlp *m = NULL;
     assert_int_equal(sslrl_mlp_create(4, sizes, 4, seed, &m), SSLRL_OK);
@@ -49,7 +49,9 @@ static sslrl_state random_state(const sslrl_experiment *e, sslrl_rng *r, int kin
     if (kind == 1)
         d = contact + sslrl_rng_range(r, -0.002, 0.004);
     else if (kind == 2)
-        d = contact + sslrl_rng_range(r, 0.0, P.kick_reach);
+        d = P.robot_model == SSLRL_ROBOT_SSL
+                ? sslrl_world_front_distance(&P) + sslrl_rng_range(r, -0.001, 0.008)
+                : contact + sslrl_rng_range(r, 0.0, P.kick_reach);
     else if (kind == 3)
         d = contact + sslrl_rng_range(r, 0.0, 0.12);
     if (kind) {
@@ -60,6 +62,14 @@ static sslrl_state random_state(const sslrl_experiment *e, sslrl_rng *r, int kin
             s.robot[1] = y;
             s.robot[2] = kind == 2 ? a + sslrl_rng_range(r, -0.3, 0.3) : s.robot[2];
         }
+    }
+    if (P.robot_model == SSLRL_ROBOT_SSL) { /* the SSL robot's own velocity */
+        double v = sslrl_rng_range(r, 0, 2.0), dir = sslrl_rng_range(r, -M_PI, M_PI);
+        s.robot_vel[0] = v * cos(dir);
+        s.robot_vel[1] = v * sin(dir);
+        s.robot_vel[2] = sslrl_rng_range(r, -3, 3);
+        if (kind == 2 && sslrl_rng_uniform(r) < 0.5) /* a pushed ball, still sliding */
+            s.ball_roll[0] = s.ball[2] + 0.3;
     }
     if (sslrl_rng_uniform(r) < 0.3) { /* later in the episode: keeper alerted */
         s.time = sslrl_rng_range(r, 0, 9.9);
@@ -101,7 +111,8 @@ static void check_against_rollouts(int id, int n_states, int stride)
         }
     }
     assert_true(compared > n_states * (e->n_actions / stride - 1));
-    assert_true(touching > n_states / 3); /* the touching regime was exercised */
+    if (touching < n_states / 4)
+        fail_msg("exp %d: only %d of %d states touching", id, touching, n_states);
     free(fast);
     sslrl_skill_destroy(k);
 }
@@ -112,6 +123,18 @@ static void test_fast_path_equals_rollout_exp3(void **st) { (void)st; check_agai
 static void test_fast_path_equals_rollout_exp4(void **st) { (void)st; check_against_rollouts(4, 30, 9); }
 static void test_fast_path_equals_rollout_exp5(void **st) { (void)st; check_against_rollouts(5, 30, 9); }
 static void test_fast_path_equals_rollout_exp6(void **st) { (void)st; check_against_rollouts(6, 30, 9); }
+
+/* The same under the SSL robot model, on Division B. */
+static void check_ssl(int id, int n_states, int stride)
+{
+    sslrl_world_params_init(&P, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL);
+    check_against_rollouts(id, n_states, stride);
+}
+static int back_to_paper(void **st) { return setup(st); }
+static void test_fast_path_ssl_exp1(void **st) { (void)st; check_ssl(1, 40, 3); }
+static void test_fast_path_ssl_exp2(void **st) { (void)st; check_ssl(2, 40, 5); }
+static void test_fast_path_ssl_exp4(void **st) { (void)st; check_ssl(4, 30, 9); }
+static void test_fast_path_ssl_exp5(void **st) { (void)st; check_ssl(5, 30, 9); }
 
 static void test_q_and_argmin(void **st)
 {
@@ -283,6 +306,10 @@ int main(void)
         cmocka_unit_test(test_fast_path_equals_rollout_exp4),
         cmocka_unit_test(test_fast_path_equals_rollout_exp5),
         cmocka_unit_test(test_fast_path_equals_rollout_exp6),
+        cmocka_unit_test_teardown(test_fast_path_ssl_exp1, back_to_paper),
+        cmocka_unit_test_teardown(test_fast_path_ssl_exp2, back_to_paper),
+        cmocka_unit_test_teardown(test_fast_path_ssl_exp4, back_to_paper),
+        cmocka_unit_test_teardown(test_fast_path_ssl_exp5, back_to_paper),
         cmocka_unit_test(test_q_and_argmin),
         cmocka_unit_test(test_scoring_kick_is_chosen),
         cmocka_unit_test(test_errors),

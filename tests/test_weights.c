@@ -28,9 +28,10 @@ enum {
     OFF_EXPERIMENT = 12,
     OFF_WORLD = 16,
     OFF_SHAPE = 16 + 6 * 8,
-    OFF_META = 244,
-    OFF_LAYERS = 336,
-    OFF_SIZES = 340
+    OFF_ROBOT = 244, /* version 2: the robot model, then its 10 doubles */
+    OFF_META = 328,
+    OFF_LAYERS = 420,
+    OFF_SIZES = 424
 };
 
 typedef struct {
@@ -102,6 +103,12 @@ static void fill_meta(sslrl_weights_meta *m, int experiment)
                    &w->keeper_max_accel, &w->keeper_reaction, &w->episode_limit};
     for (size_t i = 0; i < sizeof d / sizeof d[0]; i++)
         *d[i] = (v += 0.125) / 3.0; /* not exactly representable in decimal */
+    double *r[] = {&w->robot_accel, &w->robot_alpha, &w->kicker_distance, &w->kick_zone,
+                   &w->kick_speed, &w->kick_damp, &w->ball_slide_decel, &w->ball_spin_gain,
+                   &w->ball_drag, &w->robot_friction};
+    for (size_t i = 0; i < sizeof r / sizeof r[0]; i++)
+        *r[i] = (v += 0.125) / 7.0;
+    w->robot_model = SSLRL_ROBOT_PAPER;
     m->train.seed = 0xFEDCBA9876543210ull;
     m->train.episodes = 65;
     m->train.epochs = 300;
@@ -164,6 +171,17 @@ static void assert_meta_equal(const sslrl_weights_meta *a, const sslrl_weights_m
     assert_true(same_bits(wa->keeper_max_accel, wb->keeper_max_accel));
     assert_true(same_bits(wa->keeper_reaction, wb->keeper_reaction));
     assert_true(same_bits(wa->episode_limit, wb->episode_limit));
+    assert_int_equal(wa->robot_model, wb->robot_model);
+    assert_true(same_bits(wa->robot_accel, wb->robot_accel));
+    assert_true(same_bits(wa->robot_alpha, wb->robot_alpha));
+    assert_true(same_bits(wa->kicker_distance, wb->kicker_distance));
+    assert_true(same_bits(wa->kick_zone, wb->kick_zone));
+    assert_true(same_bits(wa->kick_speed, wb->kick_speed));
+    assert_true(same_bits(wa->kick_damp, wb->kick_damp));
+    assert_true(same_bits(wa->ball_slide_decel, wb->ball_slide_decel));
+    assert_true(same_bits(wa->ball_spin_gain, wb->ball_spin_gain));
+    assert_true(same_bits(wa->ball_drag, wb->ball_drag));
+    assert_true(same_bits(wa->robot_friction, wb->robot_friction));
     const sslrl_train_meta *ta = &a->train, *tb = &b->train;
     assert_true(ta->seed == tb->seed);
     assert_int_equal(ta->episodes, tb->episodes);
@@ -321,7 +339,7 @@ static uint8_t *saved_file(const char *path, size_t *len)
     assert_int_equal(np, 8 * ((size_t)nf(3) + 1) + 6 * 9 + 7);
     sslrl_mlp_destroy(m);
     uint8_t *b = read_all(path, len);
-    /* 340 header + 4 sizes + offsets + scales + params + CRC */
+    /* 424 header + 4 sizes + offsets + scales + params + CRC */
     assert_int_equal(*len, off_params() + 8 * np + 4);
     return b;
 }
@@ -391,6 +409,38 @@ static void test_round_trip(void **state)
     sslrl_mlp_destroy(back);
 }
 
+/* A net of the SSL robot model: the file records the model, and the
+ * net's inputs are the model's (8 for experiment 1, not the paper's 5). */
+static void test_ssl_round_trip(void **state)
+{
+    fixture *f = *state;
+    sslrl_weights_meta meta, got;
+    fill_meta(&meta, 1);
+    sslrl_world_params_init(&meta.world, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL);
+    sslrl_experiment e;
+    assert_int_equal(sslrl_experiment_for_world(1, &meta.world, &e), SSLRL_OK);
+    assert_int_equal(e.n_features, 8);
+    const int sizes[] = {8, 6, 1}, paper[] = {nf(1), 6, 1};
+    sslrl_mlp *m = make_net(3, sizes, 5), *back = NULL;
+    assert_int_equal(sslrl_weights_save(f->path, m, &meta), SSLRL_OK);
+    assert_int_equal(sslrl_weights_load(f->path, 1, 1, &back, &got, NULL, 0), SSLRL_OK);
+    assert_meta_equal(&meta, &got);
+    assert_int_equal(got.world.robot_model, SSLRL_ROBOT_SSL);
+    sslrl_mlp_destroy(back);
+    sslrl_mlp *p5 = make_net(3, paper, 5);
+    assert_int_equal(sslrl_weights_save(f->path, p5, &meta), SSLRL_EINVAL);
+    /* an unknown robot model in the file is refused by name */
+    size_t len;
+    uint8_t *b = read_all(f->path, &len);
+    b[OFF_ROBOT] = 7;
+    fix_crc(b, len);
+    write_all(f->path, b, len);
+    expect_load(f->path, 1, SSLRL_EFORMAT, "robot_model");
+    free(b);
+    sslrl_mlp_destroy(p5);
+    sslrl_mlp_destroy(m);
+}
+
 /* The layout of docs/WEIGHTS.md, checked on the bytes. */
 static void test_layout(void **state)
 {
@@ -398,8 +448,8 @@ static void test_layout(void **state)
     size_t len;
     uint8_t *b = saved_file(f->path, &len);
     assert_memory_equal(b, "SSLRLWTS", 8);
-    const uint8_t v1[4] = {1, 0, 0, 0}, e3[4] = {3, 0, 0, 0}, l4[4] = {4, 0, 0, 0};
-    assert_memory_equal(b + OFF_VERSION, v1, 4);
+    const uint8_t v2[4] = {2, 0, 0, 0}, e3[4] = {3, 0, 0, 0}, l4[4] = {4, 0, 0, 0};
+    assert_memory_equal(b + OFF_VERSION, v2, 4);
     assert_memory_equal(b + OFF_EXPERIMENT, e3, 4);
     assert_memory_equal(b + OFF_LAYERS, l4, 4);
     const uint8_t rect[4] = {1, 0, 0, 0}, s8[4] = {8, 0, 0, 0};
@@ -432,6 +482,12 @@ static void test_layout(void **state)
         assert_true(same_bits(get_f64_at(b, OFF_SHAPE + 4 + 8 * (size_t)i), field_b[i]));
     for (int i = 0; i < 18; i++)
         assert_true(same_bits(get_f64_at(b, OFF_WORLD + 84 + 8 * (size_t)i), world[i]));
+    const double robot[10] = {w->robot_accel, w->robot_alpha, w->kicker_distance, w->kick_zone,
+                              w->kick_speed, w->kick_damp, w->ball_slide_decel,
+                              w->ball_spin_gain, w->ball_drag, w->robot_friction};
+    assert_int_equal(get_u32_at(b, OFF_ROBOT), SSLRL_ROBOT_PAPER);
+    for (int i = 0; i < 10; i++)
+        assert_true(same_bits(get_f64_at(b, OFF_ROBOT + 4 + 8 * (size_t)i), robot[i]));
     assert_int_equal(get_u32_at(b, OFF_META + 8), 65);
     assert_int_equal(get_u32_at(b, OFF_META + 12), 300);
     assert_true(same_bits(get_f64_at(b, OFF_META + 16), m.train.gamma));
@@ -547,7 +603,7 @@ static void test_truncated(void **state)
     fixture *f = *state;
     size_t len;
     uint8_t *b = saved_file(f->path, &len);
-    const size_t cuts[] = {0, 4, 7, 8, 11, 12, 100, 243, 299, 339, 340, 342, 356, 370,
+    const size_t cuts[] = {0, 4, 7, 8, 11, 12, 100, 243, 299, 339, 340, 342, 356, 370, 423, 424, 427,
                            off_params(), off_params() + 300, len - 5, len - 4, len - 1};
     for (size_t i = 0; i < sizeof cuts / sizeof cuts[0]; i++) {
         write_all(f->path, b, cuts[i]);
@@ -599,14 +655,14 @@ static void test_version(void **state)
     fixture *f = *state;
     size_t len;
     uint8_t *b = saved_file(f->path, &len);
-    const uint32_t versions[] = {2, 0, 0xFFFFFFFFu};
-    for (size_t i = 0; i < 3; i++) {
+    const uint32_t versions[] = {1, 3, 0, 0xFFFFFFFFu}; /* 1: before the robot model */
+    for (size_t i = 0; i < 4; i++) {
         put_u32_at(b, OFF_VERSION, versions[i]);
         fix_crc(b, len); /* only the version is wrong */
         write_all(f->path, b, len);
         expect_load(f->path, 3, SSLRL_EVERSION, "version");
     }
-    /* a version-2 file is refused by its version even if it is shorter */
+    /* a version-3 file is refused by its version even if it is shorter */
     write_all(f->path, b, 40);
     expect_load(f->path, 3, SSLRL_EVERSION, "version");
     free(b);
@@ -730,6 +786,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test_setup_teardown(test_round_trip, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_ssl_round_trip, setup, teardown),
         cmocka_unit_test_setup_teardown(test_layout, setup, teardown),
         cmocka_unit_test_setup_teardown(test_save_atomic, setup, teardown),
         cmocka_unit_test_setup_teardown(test_save_invalid, setup, teardown),

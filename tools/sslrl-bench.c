@@ -16,22 +16,34 @@ static int cmp_double(const void *a, const void *b)
     return x < y ? -1 : x > y;
 }
 
-/* A test-episode start with the robot at distance d from the ball. */
+/* A test-episode start with the robot at distance d from the ball (the
+ * SSL robot: d measured from its kicker plate when it faces the ball, and
+ * moving at up to 2 m/s). */
 static sslrl_state place(const sslrl_experiment *e, const sslrl_world_params *p, sslrl_rng *r, double dmin,
                          double dmax)
 {
+    const int ssl = p->robot_model == SSLRL_ROBOT_SSL;
     const sslrl_field *f = &p->field;
     for (;;) {
         sslrl_state s;
         sslrl_experiment_start(e, p, SSLRL_TEST_SEED_BASE + sslrl_rng_below(r, 1000000), &s);
         double d = sslrl_rng_range(r, dmin, dmax), a = sslrl_rng_range(r, -M_PI, M_PI);
+        int facing = sslrl_rng_uniform(r) < 0.5;
+        if (ssl && facing && dmin < p->robot_radius + p->ball_radius + 0.01)
+            d += sslrl_world_front_distance(p) - (p->robot_radius + p->ball_radius);
         double x = s.ball[0] - d * cos(a), y = s.ball[1] - d * sin(a);
         if (fabs(x) > f->length / 2 || fabs(y) > f->width / 2 || sslrl_field_in_defense(f, x, y))
             continue;
         s.robot[0] = x;
         s.robot[1] = y;
         /* Half of the touching states face the ball: the kick is then live. */
-        s.robot[2] = sslrl_rng_uniform(r) < 0.5 ? a : sslrl_rng_range(r, -M_PI, M_PI);
+        s.robot[2] = facing ? a : sslrl_rng_range(r, -M_PI, M_PI);
+        if (ssl) {
+            double v = sslrl_rng_range(r, 0, 2), dir = sslrl_rng_range(r, -M_PI, M_PI);
+            s.robot_vel[0] = v * cos(dir);
+            s.robot_vel[1] = v * sin(dir);
+            s.robot_vel[2] = sslrl_rng_range(r, -3, 3);
+        }
         return s;
     }
 }
@@ -39,21 +51,27 @@ static sslrl_state place(const sslrl_experiment *e, const sslrl_world_params *p,
 int main(int argc, char **argv)
 {
     long n = 2000;
-    const char *wdir = NULL;
+    const char *wdir = NULL, *field = "paper", *robot = "paper";
     static const struct option longopts[] = {{"decisions", required_argument, 0, 'n'},
                                              {"weights", required_argument, 0, 'w'},
+                                             {"field", required_argument, 0, 'f'},
+                                             {"robot", required_argument, 0, 'r'},
                                              {"help", no_argument, 0, 'h'},
                                              {0, 0, 0, 0}};
     int c;
-    while ((c = getopt_long(argc, argv, "n:w:h", longopts, NULL)) != -1) {
-        if (c == 'n') {
+    while ((c = getopt_long(argc, argv, "n:w:f:r:h", longopts, NULL)) != -1) {
+        if (c == 'f') {
+            field = optarg;
+        } else if (c == 'r') {
+            robot = optarg;
+        } else if (c == 'n') {
             if (tool_int("--decisions", optarg, 10, 10000000, &n))
                 return 2;
         } else if (c == 'w') {
             wdir = optarg;
         } else {
             fprintf(c == 'h' ? stdout : stderr,
-                    "usage: sslrl-bench [-n DECISIONS] [-w WEIGHTS_DIR]\n"
+                    "usage: sslrl-bench [-n DECISIONS] [-w WEIGHTS_DIR] [--field F] [--robot paper|ssl]\n"
                     "Times sslrl_skill_decide on one thread, per experiment and per regime:\n"
                     "  far:   robot 0.3-2.0 m from the ball (no action can reach it)\n"
                     "  near:  robot 0.12-0.25 m from the ball (some actions reach it)\n"
@@ -62,8 +80,15 @@ int main(int argc, char **argv)
             return c == 'h' ? 0 : 2;
         }
     }
+    sslrl_field_preset preset;
+    sslrl_robot_model model;
+    if (sslrl_field_preset_parse(field, &preset) != SSLRL_OK ||
+        sslrl_robot_model_parse(robot, &model) != SSLRL_OK) {
+        fprintf(stderr, "sslrl-bench: --field is paper, divb or diva; --robot is paper or ssl\n");
+        return 2;
+    }
     sslrl_world_params p;
-    sslrl_world_params_default(&p, SSLRL_FIELD_PAPER);
+    sslrl_world_params_init(&p, preset, model);
     double contact = p.robot_radius + p.ball_radius;
     const struct { const char *name; double lo, hi; } regimes[3] = {
         {"far", 0.3, 2.0}, {"near", 0.12, 0.25}, {"touch", contact, contact + 0.004}};
@@ -71,7 +96,7 @@ int main(int argc, char **argv)
     printf("exp regime  decisions  p50_ms  p99_ms  max_ms  mean_rollouts\n");
     for (int id = 1; id <= 6; id++) {
         sslrl_experiment e;
-        sslrl_experiment_get(id, &e);
+        sslrl_experiment_for_world(id, &p, &e);
         sslrl_mlp *net = NULL;
         int rc;
         if (wdir) {

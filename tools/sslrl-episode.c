@@ -69,7 +69,7 @@ int main(int argc, char **argv)
         exp_id = meta.experiment;
         p = meta.world;
         sslrl_experiment e;
-        sslrl_experiment_get((int)exp_id, &e);
+        sslrl_experiment_for_world((int)exp_id, &p, &e);
         int rc = sslrl_skill_create(&e, &p, net, meta.train.gamma > 0 ? meta.train.gamma : 0.98, &k);
         sslrl_mlp_destroy(net);
         if (rc != SSLRL_OK) {
@@ -78,7 +78,7 @@ int main(int argc, char **argv)
         }
     }
     sslrl_experiment e;
-    sslrl_experiment_get((int)exp_id, &e);
+    sslrl_experiment_for_world((int)exp_id, &p, &e);
     sslrl_world *w = NULL;
     if (sslrl_world_create(&p, &w) != SSLRL_OK)
         return 1;

@@ -98,7 +98,7 @@ int main(int argc, char **argv)
         return 1;
     }
     sslrl_experiment e;
-    sslrl_experiment_get((int)exp_id, &e);
+    sslrl_experiment_for_world((int)exp_id, &p, &e);
     sslrl_skill *k = NULL;
     sslrl_world *w = NULL;
     int rc = scripted ? sslrl_world_create(&p, &w) : sslrl_skill_create(&e, &p, net, gamma, &k);

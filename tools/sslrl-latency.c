@@ -885,8 +885,8 @@ static int load_skills(run *rn)
             fprintf(stderr, "sslrl-latency: %s\n", err[0] ? err : sslrl_strerror(rc));
             return -1;
         }
-        sslrl_experiment_get(e, &si->e);
         si->p = meta.world;
+        sslrl_experiment_for_world(e, &si->p, &si->e);
         if (o->verify)
             rc = sslrl_skill_create(&si->e, &si->p, m, meta.train.gamma, &si->local);
         sslrl_mlp_destroy(m);

@@ -53,6 +53,7 @@ static void usage(FILE *f)
             "                       of a random one; --select then also judges it untrained\n"
             "      --curve FILE     write the learning curve as CSV\n"
             "      --field NAME     paper | divb | diva (default paper)\n"
+            "      --robot NAME     robot model: paper | ssl (default paper)\n"
             "  -o, --out FILE       weights file (default weights/expN.sslrlw)\n"
             "  -q, --quiet          no per-episode progress\n");
 }
@@ -113,7 +114,7 @@ static void sample_state(const sslrl_experiment *e, const sslrl_world_params *p,
                          sslrl_state *s)
 {
     const sslrl_field *f = &p->field;
-    const double contact = p->robot_radius + p->ball_radius;
+    const double contact = sslrl_world_front_distance(p);
     for (;;) {
         sslrl_experiment_start(e, p, sslrl_rng_next(r) % TOOL_CURVE_SEED_BASE, s);
         if (e->keeper_mode == SSLRL_KEEPER_SMARTER)
@@ -145,6 +146,12 @@ static void sample_state(const sslrl_experiment *e, const sslrl_world_params *p,
             double v = e->speeds[sslrl_rng_below(r, (uint32_t)e->n_speeds)], dir = sslrl_rng_range(r, -M_PI, M_PI);
             s->robot_vel[0] = v * cos(dir);
             s->robot_vel[1] = v * sin(dir);
+        }
+        if (e->velocity_inputs) { /* the SSL robot: any velocity it can have */
+            double v = sslrl_rng_range(r, 0, 1.5), dir = sslrl_rng_range(r, -M_PI, M_PI);
+            s->robot_vel[0] = v * cos(dir);
+            s->robot_vel[1] = v * sin(dir);
+            s->robot_vel[2] = sslrl_rng_range(r, -2.0, 2.0);
         }
         return;
     }
@@ -301,9 +308,9 @@ int main(int argc, char **argv)
     long guide_episodes = 0, sweeps = 0, threads = 2, n_sample = 0, select_n = 0, select_every = 3;
     int hidden[SSLRL_MLP_MAX_LAYERS], n_hidden = 2;
     hidden[0] = hidden[1] = 32;
-    const char *curve_path = NULL, *out_path = NULL, *field_name = "paper", *init_path = NULL;
+    const char *curve_path = NULL, *out_path = NULL, *field_name = "paper", *robot_name = "paper", *init_path = NULL;
     int quiet = 0;
-    enum { O_HIDDEN = 256, O_GAMMA, O_EPS, O_EPSMIN, O_LR, O_EPOCHS, O_REPLAY, O_TESTS, O_CURVE, O_FIELD, O_INIT, O_GUIDE, O_GUIDE_EPS, O_SWEEPS, O_THREADS, O_SAMPLE, O_L2, O_SELECT, O_SELECT_EVERY, O_INIT_FROM };
+    enum { O_HIDDEN = 256, O_GAMMA, O_EPS, O_EPSMIN, O_LR, O_EPOCHS, O_REPLAY, O_TESTS, O_CURVE, O_FIELD, O_INIT, O_GUIDE, O_GUIDE_EPS, O_SWEEPS, O_THREADS, O_SAMPLE, O_L2, O_SELECT, O_SELECT_EVERY, O_INIT_FROM, O_ROBOT };
     static const struct option longopts[] = {
         {"experiment", required_argument, 0, 'e'}, {"episodes", required_argument, 0, 'n'},
         {"seed", required_argument, 0, 's'},       {"hidden", required_argument, 0, O_HIDDEN},
@@ -311,7 +318,7 @@ int main(int argc, char **argv)
         {"epsilon-min", required_argument, 0, O_EPSMIN}, {"lr", required_argument, 0, O_LR},
         {"epochs", required_argument, 0, O_EPOCHS}, {"replay", required_argument, 0, O_REPLAY},
         {"tests", required_argument, 0, O_TESTS},  {"curve", required_argument, 0, O_CURVE},
-        {"field", required_argument, 0, O_FIELD},  {"init-value", required_argument, 0, O_INIT},
+        {"field", required_argument, 0, O_FIELD}, {"robot", required_argument, 0, O_ROBOT},  {"init-value", required_argument, 0, O_INIT},
         {"guide", required_argument, 0, O_GUIDE},  {"guide-episodes", required_argument, 0, O_GUIDE_EPS},
         {"sweeps", required_argument, 0, O_SWEEPS}, {"threads", required_argument, 0, O_THREADS},
         {"sample", required_argument, 0, O_SAMPLE}, {"l2", required_argument, 0, O_L2},
@@ -341,6 +348,7 @@ int main(int argc, char **argv)
         case O_TESTS: bad |= tool_int("--tests", optarg, 0, 1000, &tests); break;
         case O_CURVE: curve_path = optarg; break;
         case O_FIELD: field_name = optarg; break;
+        case O_ROBOT: robot_name = optarg; break;
         case O_GUIDE: bad |= tool_double("--guide", optarg, 0.0, 1.0, &guide0); break;
         case O_GUIDE_EPS: bad |= tool_int("--guide-episodes", optarg, 0, 1000000, &guide_episodes); break;
         case O_SWEEPS: bad |= tool_int("--sweeps", optarg, 0, 1000, &sweeps); break;
@@ -370,6 +378,11 @@ int main(int argc, char **argv)
         fprintf(stderr, "--field: unknown field '%s' (paper, divb, diva)\n", field_name);
         return 2;
     }
+    sslrl_robot_model robot;
+    if (sslrl_robot_model_parse(robot_name, &robot) != SSLRL_OK) {
+        fprintf(stderr, "--robot: unknown robot model '%s' (paper, ssl)\n", robot_name);
+        return 2;
+    }
     char default_out[64];
     if (!out_path) {
         snprintf(default_out, sizeof default_out, "weights/exp%ld.sslrlw", exp_id);
@@ -377,9 +390,9 @@ int main(int argc, char **argv)
     }
 
     sslrl_world_params p;
-    sslrl_world_params_default(&p, preset);
+    sslrl_world_params_init(&p, preset, robot);
     sslrl_experiment e;
-    sslrl_experiment_get((int)exp_id, &e);
+    sslrl_experiment_for_world((int)exp_id, &p, &e);
     int sizes[SSLRL_MLP_MAX_LAYERS], n_sizes = 0;
     sizes[n_sizes++] = e.n_features;
     for (int i = 0; i < n_hidden; i++)

@@ -45,7 +45,7 @@ extern "C" {
 #define SSLRL_EXPERIMENT_MAX 6
 #define SSLRL_MAX_ACTIONS 1953
 #define SSLRL_MAX_VARS 7
-#define SSLRL_MAX_FEATURES 9
+#define SSLRL_MAX_FEATURES 12
 #define SSLRL_N_OMEGAS 9
 
 /* Episode seeds: training uses seeds below SSLRL_TEST_SEED_BASE, every
@@ -61,13 +61,22 @@ typedef struct sslrl_experiment {
     int n_speeds;         /* 2 or 3 */
     int n_actions;        /* n_dirs * n_speeds * 9 + 9 */
     int n_vars;           /* state variables: 3 or 7 */
-    int n_features;       /* net inputs: 5 or 9 (see sslrl_experiment_features) */
+    int n_features;       /* net inputs: 5 or 9, 8 or 10 with velocity_inputs
+                             (see sslrl_experiment_features) */
+    int velocity_inputs;  /* 1: the net also sees the robot's velocity and
+                             turning rate (the SSL robot model, whose
+                             velocity is part of the state) */
     double speeds[3];
     double omegas[SSLRL_N_OMEGAS];
 } sslrl_experiment;
 
-/* Fills *out for experiment id (1..6). Returns SSLRL_OK or SSLRL_EINVAL. */
+/* Fills *out for experiment id (1..6) as the paper defines it. Returns
+ * SSLRL_OK or SSLRL_EINVAL. */
 int sslrl_experiment_get(int id, sslrl_experiment *out);
+/* The same experiment in world p: with the SSL robot model the net's
+ * inputs gain the robot's velocity (velocity_inputs = 1). Returns SSLRL_OK
+ * or SSLRL_EINVAL. */
+int sslrl_experiment_for_world(int id, const sslrl_world_params *p, sslrl_experiment *out);
 
 /* The command of action index a. Returns SSLRL_OK or SSLRL_EINVAL. */
 int sslrl_experiment_action(const sslrl_experiment *e, int a, sslrl_command *out);
@@ -97,7 +106,9 @@ void sslrl_experiment_state_vars(const sslrl_experiment *e, const sslrl_world_pa
  * function: the robot's place relative to the ball in the frame whose x
  * axis points from the ball to the target (-D cos beta, -D sin beta), the
  * heading error as (cos alpha, sin alpha), D itself, then the velocities
- * as they are; writes e->n_features doubles (5 or 9). */
+ * as they are; with velocity_inputs instead the robot's velocity in the
+ * same frame, its turning rate, then (moving ball) the ball's velocity;
+ * writes e->n_features doubles. */
 void sslrl_experiment_features(const sslrl_experiment *e, const sslrl_world_params *p,
                                const sslrl_state *s, double *x);
 

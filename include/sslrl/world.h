@@ -80,6 +80,24 @@ int sslrl_field_defense_border(const sslrl_field *f, double x, double y,
 
 /* ---- physical parameters ----------------------------------------------- */
 
+/* The robot model, a world parameter recorded in every weights file. */
+typedef enum {
+    SSLRL_ROBOT_PAPER = 0, /* the paper's setting (Table 2): the command is
+                              reached at once, the body is a round cylinder,
+                              a kick pushes a ball touching its front */
+    SSLRL_ROBOT_SSL = 1    /* a real SSL robot, grSim's Parsian robot by
+                              default: acceleration-limited translation and
+                              rotation, a flat kicker plate, ball-robot
+                              friction, a ball that slides, then rolls
+                              (docs/MODEL.md) */
+} sslrl_robot_model;
+
+/* Parses "paper" or "ssl" (case-insensitive). Returns SSLRL_OK or
+ * SSLRL_EINVAL. */
+int sslrl_robot_model_parse(const char *name, sslrl_robot_model *out);
+/* "paper" or "ssl"; "unknown" for anything else. */
+const char *sslrl_robot_model_name(int model);
+
 typedef struct sslrl_world_params {
     sslrl_field field;
     double ball_radius;       /* 0.0215 m */
@@ -101,10 +119,33 @@ typedef struct sslrl_world_params {
     double keeper_reaction;   /* delay from the agent's touch to the keeper's
                                  post-kick move, 0.05 s */
     double episode_limit;     /* simulated time before TIMEOUT, 10 s */
+    /* The robot model, and the parameters only the SSL model uses (their
+     * defaults are grSim's Parsian robot and ball, docs/MODEL.md). The SSL
+     * model also reads ball_decel (rolling), kicker_half_width and
+     * robot_restitution, with defaults of its own. */
+    int robot_model;          /* sslrl_robot_model */
+    double robot_accel;       /* largest change of the robot's velocity, m/s^2 */
+    double robot_alpha;       /* largest change of its turning rate, rad/s^2 */
+    double kicker_distance;   /* robot centre to the kicker plate's front face, m */
+    double kick_zone;         /* a kick fires while the ball's centre is within
+                                 this of the plate's front face (and within
+                                 kicker_half_width sideways) */
+    double kick_speed;        /* the ball speed a kick sets along the heading */
+    double kick_damp;         /* share of the ball's own speed along the heading
+                                 the kick takes away */
+    double ball_slide_decel;  /* deceleration of a sliding ball, m/s^2 */
+    double ball_spin_gain;    /* how much faster sliding spins the ball up than
+                                 it slows it down (5/2 for a solid sphere) */
+    double ball_drag;         /* speed-proportional deceleration, 1/s */
+    double robot_friction;    /* ball-robot contact friction coefficient */
 } sslrl_world_params;
 
-/* Fills *p with the defaults above on the given field preset. */
+/* Fills *p with the paper model's defaults above on the given field preset
+ * (sslrl_world_params_init(p, preset, SSLRL_ROBOT_PAPER)). */
 void sslrl_world_params_default(sslrl_world_params *p, sslrl_field_preset preset);
+/* Fills *p with the defaults of robot model `model` on the given field. */
+void sslrl_world_params_init(sslrl_world_params *p, sslrl_field_preset preset,
+                             sslrl_robot_model model);
 /* Checks that every parameter is finite, positive where it must be and that
  * decision_step is a whole number of substeps. Returns SSLRL_OK or
  * SSLRL_EINVAL. */
@@ -142,7 +183,8 @@ const char *sslrl_outcome_name(sslrl_outcome o);
 typedef struct sslrl_state {
     double ball[4];       /* x, y, vx, vy */
     double robot[3];      /* x, y, heading */
-    double robot_vel[3];  /* vx, vy (field frame), omega of the last command */
+    double robot_vel[3];  /* vx, vy (field frame), omega: the paper model's
+                             last command, the SSL model's actual velocity */
     double keeper[4];     /* x, y, vx, vy (ignored without a keeper) */
     double keeper_home[2];/* the confined keeper's start point */
     double time;          /* simulated seconds since the episode started */
@@ -150,6 +192,11 @@ typedef struct sslrl_state {
     int keeper_mode;      /* sslrl_keeper_mode */
     int kicked;           /* 1 once a kick has hit the ball */
     int outcome;          /* sslrl_outcome; NONE while the episode goes on */
+    double ball_roll[2];  /* SSL model: the velocity the ball's spin would
+                             roll it at; equal to ball[2..3] when it rolls,
+                             apart when it slides (after a kick or a push).
+                             A DMM that cannot see spin sets it to the
+                             ball's velocity. Ignored by the paper model. */
 } sslrl_state;
 
 /* A velocity command in the robot's frame, held for one decision step. */
@@ -179,7 +226,8 @@ int sslrl_world_set_state(sslrl_world *w, const sslrl_state *s);
 /* Copies the whole state out. */
 void sslrl_world_get_state(const sslrl_world *w, sslrl_state *s);
 
-/* 1 when the ball touches the kicker of a robot at (x, y, heading). */
+/* 1 when a kick of a robot at (x, y, heading) would reach the ball: the
+ * paper model's ball touching the front, the SSL model's kick zone. */
 int sslrl_world_ball_at_kicker(const sslrl_world_params *p, const double robot[3],
                                const double ball[2]);
 
@@ -200,10 +248,21 @@ int sslrl_world_step_ghost(sslrl_world *w, const sslrl_command *c,
 /* Number of substeps in one decision step. */
 int sslrl_world_substeps(const sslrl_world *w);
 
-/* The agent's pose after t seconds of a command begun at robot[3]: the one
- * closed form both the ODE rollout and the lookahead use. */
+/* The agent's pose after t seconds of a command begun at robot[3]: the
+ * paper model's closed form, which its ODE rollout and lookahead share. */
 void sslrl_world_robot_pose(const double robot[3], const sslrl_command *c,
                             double t, double out[3]);
+
+/* The agent's pose and velocity after n substeps of command c begun in
+ * state s, under p's robot model (the paper model's closed form, or the
+ * SSL model's acceleration-limited motion): what every rollout and the
+ * lookahead use. */
+void sslrl_world_robot_motion(const sslrl_world_params *p, const sslrl_state *s,
+                              const sslrl_command *c, int n, double pose[3], double vel[3]);
+
+/* Centre distance from the robot at which a ball rests on its front (paper:
+ * robot_radius; SSL: kicker_distance), plus the ball's radius. */
+double sslrl_world_front_distance(const sslrl_world_params *p);
 
 /* Angle a wrapped into [-pi, pi). */
 double sslrl_wrap_angle(double a);

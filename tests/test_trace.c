@@ -1,0 +1,283 @@
+/* The SSL robot model against recorded grSim traces, and the grSim wire
+ * codec against recorded vision packets. */
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <cmocka.h>
+
+#include "../tools/grsim_wire.h"
+#include "../tools/trace.h"
+
+#define DATA "tests/data/"
+
+static void replay(const char *file, sslrl_robot_model model, trace_errors *e)
+{
+    trace t;
+    char err[256], path[256];
+    snprintf(path, sizeof path, DATA "%s", file);
+    if (trace_load(path, &t, err, sizeof err) != 0)
+        fail_msg("%s", err);
+    sslrl_world_params p;
+    sslrl_world_params_init(&p, SSLRL_FIELD_DIV_B, model);
+    assert_int_equal(trace_replay(&t, &p, e, NULL), 0);
+    trace_free(&t);
+}
+
+/* The held-out trace (not the one the parameters were fitted to): the
+ * bars of docs/MODEL.md. */
+static void test_ssl_model_predicts_grsim(void **state)
+{
+    (void)state;
+    trace_errors e;
+    replay("grsim_check.csv", SSLRL_ROBOT_SSL, &e);
+    print_message("ssl model, %d steps: robot %.1f / %.1f mm, heading %.4f rad, ball %.1f / %.1f "
+                  "mm, moving ball (%d) %.1f / %.1f mm\n",
+                  e.n, 1e3 * e.robot_median, 1e3 * e.robot_p90, e.heading_median,
+                  1e3 * e.ball_median, 1e3 * e.ball_p90, e.n_ball_moving,
+                  1e3 * e.moving_ball_median, 1e3 * e.moving_ball_p90);
+    assert_true(e.n >= 300);
+    assert_true(e.n_ball_moving >= 100);
+    assert_true(e.robot_median <= 0.005);
+    assert_true(e.robot_p90 <= 0.015);
+    assert_true(e.ball_median <= 0.005);
+    assert_true(e.ball_p90 <= 0.015);
+    assert_true(e.moving_ball_median <= 0.005);
+    assert_true(e.moving_ball_p90 <= 0.015);
+    assert_true(e.heading_median <= 0.02);
+}
+
+/* The fit trace holds too, and the paper model does not: the test can
+ * tell a robot that is not grSim's. */
+static void test_paper_model_does_not(void **state)
+{
+    (void)state;
+    trace_errors ssl, paper;
+    replay("grsim_fit.csv", SSLRL_ROBOT_SSL, &ssl);
+    replay("grsim_fit.csv", SSLRL_ROBOT_PAPER, &paper);
+    assert_true(ssl.robot_median <= 0.005 && ssl.robot_p90 <= 0.015);
+    assert_true(paper.robot_median > 0.010);
+    assert_true(paper.robot_p90 > 3 * ssl.robot_p90);
+    assert_true(paper.moving_ball_p90 > ssl.moving_ball_p90);
+}
+
+static void test_trace_errors(void **state)
+{
+    (void)state;
+    trace t;
+    char err[256];
+    assert_int_equal(trace_load(DATA "no-such-trace.csv", &t, err, sizeof err), -1);
+    assert_non_null(strstr(err, "cannot open"));
+    FILE *f = fopen("build/bad-trace.csv", "w");
+    assert_non_null(f);
+    fprintf(f, "segment,step\n0,1,2,oops\n");
+    fclose(f);
+    assert_int_equal(trace_load("build/bad-trace.csv", &t, err, sizeof err), -1);
+    assert_non_null(strstr(err, "not a trace row"));
+}
+
+/* ---- the wire codec ------------------------------------------------------------ */
+
+typedef struct {
+    uint8_t *buf[64];
+    size_t len[64];
+    int n;
+} packets;
+
+static void load_packets(packets *p)
+{
+    FILE *f = fopen(DATA "grsim_vision.bin", "rb");
+    assert_non_null(f);
+    p->n = 0;
+    uint32_t len;
+    while (p->n < 64 && fread(&len, 4, 1, f) == 1) {
+        assert_true(len > 0 && len < 65536);
+        p->buf[p->n] = malloc(len);
+        assert_int_equal(fread(p->buf[p->n], 1, len, f), len);
+        p->len[p->n++] = len;
+    }
+    fclose(f);
+}
+
+static void free_packets(packets *p)
+{
+    for (int i = 0; i < p->n; i++)
+        free(p->buf[i]);
+}
+
+/* Recorded packets: four cameras a frame, frame numbers rising, the robot
+ * and the ball seen, positions on the field in metres. */
+static void test_vision_decode(void **state)
+{
+    (void)state;
+    packets p;
+    load_packets(&p);
+    assert_true(p.n >= 40);
+    grsim_merger m;
+    memset(&m, 0, sizeof m);
+    int frames = 0;
+    uint32_t last = 0;
+    unsigned cams = 0;
+    for (int i = 0; i < p.n; i++) {
+        grsim_detection d;
+        assert_int_equal(grsim_decode_vision(p.buf[i], p.len[i], &d), 1);
+        assert_true(d.camera < 4);
+        cams |= 1u << d.camera;
+        assert_true(d.t_capture > 0);
+        grsim_frame fr;
+        if (grsim_merge(&m, &d, &fr)) {
+            if (frames > 0)
+                assert_int_equal(fr.frame, last + 1);
+            last = fr.frame;
+            frames++;
+            assert_true(fr.has_ball);
+            assert_true(fr.has_robot[0][0]);
+            assert_true(fabs(fr.ball[0]) < 5 && fabs(fr.ball[1]) < 3.5);
+            assert_true(fabs(fr.robots[0][0].x) < 5 && fabs(fr.robots[0][0].heading) <= M_PI + 1e-6);
+        }
+    }
+    assert_int_equal(cams, 0xf);
+    assert_true(frames >= p.n / 4 - 1);
+    free_packets(&p);
+}
+
+/* Every truncation and a flipped byte give an answer, never a crash; a
+ * truncation inside the detection is refused. */
+static void test_vision_damaged(void **state)
+{
+    (void)state;
+    packets p;
+    load_packets(&p);
+    int refused = 0;
+    for (int i = 0; i < 8; i++) {
+        for (size_t n = 0; n < p.len[i]; n++) {
+            grsim_detection d;
+            int r = grsim_decode_vision(p.buf[i], n, &d);
+            assert_true(r >= -1 && r <= 1);
+            refused += r == -1;
+        }
+        uint8_t copy[65536];
+        memcpy(copy, p.buf[i], p.len[i]);
+        for (size_t n = 0; n < p.len[i]; n++) {
+            copy[n] ^= 0xff;
+            grsim_detection d;
+            int r = grsim_decode_vision(copy, p.len[i], &d);
+            assert_true(r >= -1 && r <= 1);
+            copy[n] ^= 0xff;
+        }
+    }
+    assert_true(refused > 0);
+    grsim_detection d;
+    assert_int_equal(grsim_decode_vision(NULL, 0, &d), -1);
+    const uint8_t junk[] = {0x0a, 0x7f, 0x01};
+    assert_int_equal(grsim_decode_vision(junk, sizeof junk, &d), -1);
+    free_packets(&p);
+}
+
+/* Reads one protobuf varint at *p. */
+static uint64_t varint(const uint8_t **p)
+{
+    uint64_t v = 0;
+    for (int s = 0;; s += 7) {
+        uint8_t b = *(*p)++;
+        v |= (uint64_t)(b & 0x7f) << s;
+        if (!(b & 0x80))
+            return v;
+    }
+}
+
+/* The command packet, read back by hand: grSim_Packet.commands (1) ->
+ * robot_commands (3) -> id, kickspeedx, veltangent, velnormal, velangular. */
+static void test_command_encode(void **state)
+{
+    (void)state;
+    grsim_command c = {3, 1, 1.25, -0.5, 2.0, 6.0};
+    uint8_t buf[256];
+    size_t n = grsim_encode_command(&c, 12.5, buf, sizeof buf);
+    assert_true(n > 20);
+    const uint8_t *p = buf;
+    assert_int_equal(*p++, 0x0a); /* field 1, length-delimited */
+    assert_int_equal(varint(&p), n - 2);
+    assert_int_equal(*p++, 0x09); /* timestamp: field 1, fixed64 */
+    double ts;
+    memcpy(&ts, p, 8);
+    p += 8;
+    assert_true(ts == 12.5);
+    assert_int_equal(*p++, 0x10); /* isteamyellow */
+    assert_int_equal(*p++, 1);
+    assert_int_equal(*p++, 0x1a); /* robot_commands */
+    size_t body = varint(&p);
+    const uint8_t *end = p + body;
+    assert_true(end == buf + n);
+    float want[7] = {0, 6.0f, 0, 1.25f, -0.5f, 2.0f, 0};
+    int seen = 0;
+    while (p < end) {
+        uint64_t key = varint(&p);
+        int field = (int)(key >> 3), type = (int)(key & 7);
+        if (type == 0) {
+            uint64_t v = varint(&p);
+            if (field == 1)
+                assert_int_equal(v, 3);
+        } else {
+            assert_int_equal(type, 5);
+            float f;
+            memcpy(&f, p, 4);
+            p += 4;
+            assert_true(field >= 2 && field <= 6);
+            assert_true(f == want[field - 1]);
+        }
+        seen |= 1 << field;
+    }
+    assert_int_equal(seen, 0x1fe); /* fields 1..8, the required ones */
+    assert_int_equal(grsim_encode_command(&c, 0, buf, 10), 0);
+}
+
+static void test_placement_encode(void **state)
+{
+    (void)state;
+    grsim_placement pl;
+    memset(&pl, 0, sizeof pl);
+    pl.has_ball = 1;
+    pl.ball[0] = 1.5;
+    pl.n_robots = 1;
+    pl.robots[0].heading = M_PI / 2;
+    pl.robots[0].on = 1;
+    uint8_t buf[512];
+    size_t n = grsim_encode_placement(&pl, buf, sizeof buf);
+    const uint8_t *p = buf;
+    assert_int_equal(*p++, 0x12); /* field 2: replacement */
+    assert_int_equal(varint(&p), n - 2);
+    assert_int_equal(*p++, 0x0a); /* ball */
+    size_t bl = varint(&p);
+    assert_int_equal(bl, 4 * 9);
+    double x;
+    memcpy(&x, p + 1, 8);
+    assert_true(x == 1.5);
+    p += bl;
+    assert_int_equal(*p++, 0x12); /* robots */
+    size_t rl = varint(&p);
+    double dir;
+    memcpy(&dir, p + 2 * 9 + 1, 8);
+    assert_true(fabs(dir - 90.0) < 1e-12); /* grSim takes degrees */
+    assert_true(p + rl == buf + n);
+    assert_int_equal(grsim_encode_placement(&pl, buf, 16), 0);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_ssl_model_predicts_grsim),
+        cmocka_unit_test(test_paper_model_does_not),
+        cmocka_unit_test(test_trace_errors),
+        cmocka_unit_test(test_vision_decode),
+        cmocka_unit_test(test_vision_damaged),
+        cmocka_unit_test(test_command_encode),
+        cmocka_unit_test(test_placement_encode),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

@@ -1,0 +1,103 @@
+/* grsim_wire.h - the subset of grSim's and SSL-Vision's protobuf messages
+ * that sslrl's grSim tools use, encoded and decoded by hand (proto2 wire
+ * format: varints, fixed32 floats, fixed64 doubles, length-delimited
+ * submessages), and the UDP sockets that carry them.
+ *
+ * Decoded: SSL_WrapperPacket.detection (frame number, capture time, camera,
+ * balls, yellow and blue robots). Encoded: grSim_Packet with commands
+ * (one robot) and/or a replacement (ball and robots). Units are converted
+ * at this boundary: vision gives millimetres, sslrl uses metres; grSim's
+ * robot replacement takes its heading in degrees.
+ */
+#ifndef SSLRL_GRSIM_WIRE_H
+#define SSLRL_GRSIM_WIRE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#define GRSIM_MAX_BALLS 8
+#define GRSIM_MAX_ROBOTS 16
+#define GRSIM_VISION_GROUP "224.5.23.2"
+#define GRSIM_VISION_PORT 10020
+#define GRSIM_COMMAND_PORT 20011
+
+typedef struct grsim_robot {
+    int id;
+    double x, y, heading; /* metres, radians */
+} grsim_robot;
+
+typedef struct grsim_detection {
+    uint32_t frame;
+    uint32_t camera;
+    double t_capture;
+    int n_balls;
+    double balls[GRSIM_MAX_BALLS][2]; /* metres */
+    double ball_conf[GRSIM_MAX_BALLS];
+    int n_robots[2];                  /* [0] blue, [1] yellow */
+    grsim_robot robots[2][GRSIM_MAX_ROBOTS];
+} grsim_detection;
+
+/* Decodes an SSL_WrapperPacket. Returns 1 with *out filled when it carries a
+ * detection frame, 0 when it is well formed but has none (geometry only),
+ * -1 when it is not a valid packet. Extra balls and robots beyond the
+ * limits above are skipped. */
+int grsim_decode_vision(const uint8_t *buf, size_t len, grsim_detection *out);
+
+typedef struct grsim_command {
+    int id;
+    int yellow;
+    double forward, left, angular; /* veltangent, velnormal (m/s), velangular (rad/s) */
+    double kick_speed;             /* kickspeedx (m/s), 0 for none */
+} grsim_command;
+
+/* Encodes a grSim_Packet with one robot command. Returns the byte count, or
+ * 0 if cap is too small. */
+size_t grsim_encode_command(const grsim_command *c, double timestamp, uint8_t *buf, size_t cap);
+
+typedef struct grsim_placement {
+    int has_ball;
+    double ball[4];     /* x, y, vx, vy */
+    int n_robots;
+    struct { int id, yellow, on; double x, y, heading; } robots[4];
+} grsim_placement;
+
+/* Encodes a grSim_Packet with a replacement. Returns the byte count, or 0. */
+size_t grsim_encode_placement(const grsim_placement *p, uint8_t *buf, size_t cap);
+
+/* ---- merged frames ------------------------------------------------------- */
+
+/* One frame of the world as the four cameras saw it together. */
+typedef struct grsim_frame {
+    uint32_t frame;
+    double t_capture;
+    int has_ball;
+    double ball[2];
+    int has_robot[2][GRSIM_MAX_ROBOTS];
+    grsim_robot robots[2][GRSIM_MAX_ROBOTS]; /* indexed by [team][id] */
+} grsim_frame;
+
+typedef struct grsim_merger {
+    grsim_frame cur;
+    double best_conf;
+    int started;
+    unsigned seen;     /* bit i: camera i has reported this frame */
+    int n_cameras;     /* cameras per frame (grSim: 4); 0 means 4 */
+} grsim_merger;
+
+/* Adds one camera's detection. Returns 1 and fills *done when a frame is
+ * complete: every camera has reported it, or a newer frame starts before
+ * they did (the older one is then given as it is, and the newer one
+ * begins). Balls: the most confident one; robots: the first camera that
+ * saw them. */
+int grsim_merge(grsim_merger *m, const grsim_detection *d, grsim_frame *done);
+
+/* ---- sockets ---------------------------------------------------------------- */
+
+/* A socket joined to grSim's vision multicast group on the loopback
+ * interface, with a receive timeout of timeout_ms. Returns the descriptor,
+ * or -1 with a message on stderr. */
+int grsim_vision_open(const char *group, int port, int timeout_ms);
+/* A UDP socket connected to grSim's command port on 127.0.0.1. */
+int grsim_command_open(int port);
+
+#endif
