@@ -24,6 +24,7 @@ struct sslrl_skill {
     double cand_score[SSLRL_MAX_ACTIONS];
     double ball_xy[2 * SSLRL_MAX_SUBSTEPS];
     double robot_xy[2 * SSLRL_MAX_SUBSTEPS];
+    sslrl__substep_log log;
 };
 
 int sslrl_skill_create(const sslrl_experiment *e, const sslrl_world_params *p, const sslrl_mlp *m,
@@ -108,21 +109,43 @@ static void rollout(sslrl_skill *k, const sslrl_state *s, int a)
     sslrl_world_get_state(k->w, &k->next[a]);
 }
 
+/* The SSL model's nine actions of one translation that may touch the
+ * ball: one rollout with a round body, shared by every turning rate whose
+ * flat front meets the ball exactly as the round body did (then the two
+ * rollouts are the same, sslrl__same_contacts); its own rollout for each
+ * other one. Returns the rollouts run. */
+static int ssl_translation(sslrl_skill *k, const sslrl_state *s, int first)
+{
+    sslrl_state base;
+    sslrl_world_set_state(k->w, s);
+    int n = sslrl__world_step_round(k->w, &k->cmd[first], &k->log);
+    sslrl_world_get_state(k->w, &base);
+    int runs = 1;
+    for (int j = 0; j < SSLRL_N_OMEGAS; j++) {
+        int a = first + j;
+        if (sslrl__same_contacts(&k->p, s, &k->cmd[a], n, &k->log)) {
+            k->next[a] = base;
+            sslrl__finish_robot(&k->p, &k->next[a], s, &k->cmd[a], n);
+        } else {
+            rollout(k, s, a);
+            runs++;
+        }
+    }
+    return runs;
+}
+
 /* The nine actions first..first+8 of one translation: the ghost's ball if
  * they cannot touch it; else one ODE rollout for all nine when the body is
- * round (the paper model: turning changes nothing physical), one each when
- * it has a flat front (the SSL model). Returns the rollouts run. */
+ * round (the paper model: turning changes nothing physical), and as few
+ * as the flat front allows for the SSL model. Returns the rollouts run. */
 static int translation(sslrl_skill *k, const sslrl_state *s, int first, const sslrl_state *ghost, int n_run)
 {
     if (!may_touch(k, s, &k->cmd[first], n_run)) {
         fan_out(k, s, ghost, first, n_run);
         return 0;
     }
-    if (k->p.robot_model == SSLRL_ROBOT_SSL) {
-        for (int j = 0; j < SSLRL_N_OMEGAS; j++)
-            rollout(k, s, first + j);
-        return SSLRL_N_OMEGAS;
-    }
+    if (k->p.robot_model == SSLRL_ROBOT_SSL)
+        return ssl_translation(k, s, first);
     sslrl_state rep;
     sslrl_world_set_state(k->w, s);
     sslrl_world_step(k->w, &k->cmd[first]);
@@ -188,6 +211,40 @@ static int kick_checks(sslrl_skill *k, int n_live)
     return checks;
 }
 
+/* The SSL model's nine kick actions, the ball at the kicker: one round-body
+ * kick followed to its outcome, shared by every turning rate whose front
+ * meets the ball in the kick's step as the round body did, when the ball
+ * never comes within reach of the robot afterwards (where the robot is
+ * does not depend on its turning rate); a rollout of its own otherwise. */
+static int ssl_kicks(sslrl_skill *k, const sslrl_state *s, int n_moving)
+{
+    sslrl_state fin;
+    const sslrl_command still = {0, 0, 0, 0};
+    sslrl_world_set_state(k->w, s);
+    int n1 = sslrl__world_step_round(k->w, &k->cmd[n_moving], &k->log), m = 0;
+    sslrl_world_get_state(k->w, &fin);
+    sslrl__world_reset_gap(k->w);
+    while (fin.outcome == SSLRL_OUTCOME_NONE) { /* the kicked ball, to its outcome */
+        m += sslrl__world_step_round(k->w, &still, NULL);
+        sslrl_world_get_state(k->w, &fin);
+    }
+    double reach = k->p.robot_radius + k->p.ball_radius;
+    int apart = sslrl__world_min_gap2(k->w) >= reach * reach, runs = 1;
+    for (int j = 0; j < SSLRL_N_OMEGAS; j++) {
+        int a = n_moving + j;
+        if (apart && fin.kicked && sslrl__same_contacts(&k->p, s, &k->cmd[a], n1, &k->log)) {
+            sslrl_state mid = *s;
+            sslrl_world_robot_motion(&k->p, s, &k->cmd[a], n1, mid.robot, mid.robot_vel);
+            k->next[a] = fin;
+            sslrl_world_robot_motion(&k->p, &mid, &still, m, k->next[a].robot, k->next[a].robot_vel);
+        } else {
+            rollout(k, s, a);
+            runs++;
+        }
+    }
+    return runs;
+}
+
 /* The paper model's nine kick actions from one followed kick. */
 static int paper_kick(sslrl_skill *k, const sslrl_state *s, int n_moving)
 {
@@ -229,9 +286,7 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
      * kick actions with a round body, once each with a flat front. */
     if (!s->kicked && sslrl_world_ball_at_kicker(&k->p, s->robot, s->ball)) {
         if (k->p.robot_model == SSLRL_ROBOT_SSL) {
-            for (int j = 0; j < SSLRL_N_OMEGAS; j++)
-                rollout(k, s, n_moving + j);
-            rollouts += SSLRL_N_OMEGAS;
+            rollouts += ssl_kicks(k, s, n_moving);
         } else {
             rollouts += paper_kick(k, s, n_moving);
         }

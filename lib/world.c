@@ -37,6 +37,7 @@ struct sslrl_world {
     int n_walls;
     int n_sub;
     int last_n; /* substeps the last step ran */
+    double min_gap2; /* smallest squared ball-agent distance seen (sslrl__world_reset_gap) */
     sslrl_state s;
 };
 
@@ -649,53 +650,86 @@ static void ball_checks(const sslrl_world_params *p, sslrl_state *s, int hit_kee
         s->outcome = SSLRL_OUTCOME_SHORT;
 }
 
-/* The SSL robot's contact with the ball: its body is a cylinder of
- * robot_radius cut flat at kicker_distance in front. Adds an ODE contact
- * when the ball overlaps the body and is not already moving away from it
- * (a separating contact pushes nothing). Returns 1 if a contact was made. */
-static int ssl_robot_contact(sslrl_world *w, const double pose[3], const double rvel[3])
+/* What the SSL robot's body does to the ball in one substep. The body is
+ * a cylinder of robot_radius cut flat at kicker_distance in front; the
+ * robot stands at `at` and moves at rv (mean translation and turning rate
+ * over the substep). A contact on the round part is computed in the field
+ * frame from the translation alone (turning moves that surface along
+ * itself), so it is the same for every heading and turning rate; a
+ * contact on the flat front or its corners also takes the turning into
+ * account. Returns SSL_APART (no overlap, or the ball already moving away:
+ * a separating contact pushes nothing), SSL_ROUND or SSL_FRONT, and the
+ * contact in *g. round = 1 treats the whole body as round. */
+enum { SSL_APART = 0, SSL_ROUND = 1, SSL_FRONT = 2 };
+typedef struct { double n[2], depth, v[2]; } ssl_contact;
+
+static int ssl_contact_kind(const sslrl_world_params *p, const double at[3], const double rv[3],
+                            const double *ball, int round, ssl_contact *g)
+{
+    double dx = ball[0] - at[0], dy = ball[1] - at[1], d2 = dx * dx + dy * dy;
+    double R = p->robot_radius, reach = R + p->ball_radius;
+    if (d2 >= reach * reach)
+        return SSL_APART;
+    double d = sqrt(d2), c = cos(at[2]), sn = sin(at[2]);
+    double lx = dx * c + dy * sn, ly = -dx * sn + dy * c, F = p->kicker_distance;
+    int kind = SSL_ROUND;
+    if (round || (d > 0 && R * lx <= F * d)) {
+        if (d <= 0)
+            return SSL_APART;
+        g->n[0] = dx / d;
+        g->n[1] = dy / d;
+        g->depth = reach - d;
+        g->v[0] = rv[0];
+        g->v[1] = rv[1];
+    } else {
+        kind = SSL_FRONT;
+        double half = sqrt(R * R - F * F), nx, ny, dist;
+        if (lx >= F && fabs(ly) <= half) {
+            nx = 1;
+            ny = 0;
+            dist = lx - F;
+        } else {
+            double cy = ly >= 0 ? half : -half, ex = lx - F, ey = ly - cy;
+            dist = sqrt(ex * ex + ey * ey);
+            if (dist <= 0)
+                return SSL_APART;
+            nx = ex / dist;
+            ny = ey / dist;
+        }
+        if (dist >= p->ball_radius)
+            return SSL_APART;
+        g->n[0] = nx * c - ny * sn;
+        g->n[1] = nx * sn + ny * c;
+        g->depth = p->ball_radius - dist;
+        /* the surface's velocity at the contact point, turning included */
+        double px = ball[0] - g->n[0] * p->ball_radius, py = ball[1] - g->n[1] * p->ball_radius;
+        g->v[0] = rv[0] - rv[2] * (py - at[1]);
+        g->v[1] = rv[1] + rv[2] * (px - at[0]);
+    }
+    if ((ball[2] - g->v[0]) * g->n[0] + (ball[3] - g->v[1]) * g->n[1] > 0)
+        return SSL_APART;
+    return kind;
+}
+
+/* Adds the ODE contact of ssl_contact_kind(); returns 1 if there is one.
+ * The kinematic body moves at the contact surface's velocity for the
+ * substep (it touches nothing else). */
+static int ssl_robot_contact(sslrl_world *w, const double at[3], const double rv[3], int round)
 {
     const sslrl_world_params *p = &w->p;
-    const sslrl_state *s = &w->s;
-    double c = cos(pose[2]), sn = sin(pose[2]);
-    double dx = s->ball[0] - pose[0], dy = s->ball[1] - pose[1];
-    double lx = dx * c + dy * sn, ly = -dx * sn + dy * c;
-    double R = p->robot_radius, F = p->kicker_distance, half = sqrt(R * R - F * F);
-    double nx, ny, dist; /* outward normal (robot frame) and distance to the body */
-    double d = sqrt(lx * lx + ly * ly);
-    if (lx >= F && fabs(ly) <= half) {
-        nx = 1;
-        ny = 0;
-        dist = lx - F;
-    } else if (d > 0 && R * lx / d <= F) {
-        nx = lx / d;
-        ny = ly / d;
-        dist = d - R;
-    } else {
-        double cy = ly >= 0 ? half : -half, ex = lx - F, ey = ly - cy;
-        double e = sqrt(ex * ex + ey * ey);
-        if (e <= 0)
-            return 0;
-        nx = ex / e;
-        ny = ey / e;
-        dist = e;
-    }
-    if (dist >= p->ball_radius)
+    ssl_contact g;
+    if (ssl_contact_kind(p, at, rv, w->s.ball, round, &g) == SSL_APART)
         return 0;
-    double wx = nx * c - ny * sn, wy = nx * sn + ny * c; /* the normal in the field */
-    double px = s->ball[0] - wx * p->ball_radius, py = s->ball[1] - wy * p->ball_radius;
-    /* The body's velocity at the contact point: translation plus turning. */
-    double vx = rvel[0] - rvel[2] * (py - pose[1]), vy = rvel[1] + rvel[2] * (px - pose[0]);
-    if ((s->ball[2] - vx) * wx + (s->ball[3] - vy) * wy > 0)
-        return 0;
+    dBodySetLinearVel(w->robot, g.v[0], g.v[1], 0);
+    dBodySetAngularVel(w->robot, 0, 0, 0);
     dContact ct;
     memset(&ct, 0, sizeof ct);
-    ct.geom.pos[0] = px;
-    ct.geom.pos[1] = py;
+    ct.geom.pos[0] = w->s.ball[0] - g.n[0] * p->ball_radius;
+    ct.geom.pos[1] = w->s.ball[1] - g.n[1] * p->ball_radius;
     ct.geom.pos[2] = p->ball_radius;
-    ct.geom.normal[0] = wx;
-    ct.geom.normal[1] = wy;
-    ct.geom.depth = p->ball_radius - dist;
+    ct.geom.normal[0] = g.n[0];
+    ct.geom.normal[1] = g.n[1];
+    ct.geom.depth = g.depth;
     ct.geom.g1 = w->gball;
     ct.geom.g2 = w->grobot;
     ct.surface.mode = dContactBounce | dContactApprox1;
@@ -704,6 +738,26 @@ static int ssl_robot_contact(sslrl_world *w, const double pose[3], const double 
     ct.surface.bounce_vel = 0.01;
     dJointID j = dJointCreateContact(w->world, w->contacts, &ct);
     dJointAttach(j, w->ball, w->robot);
+    return 1;
+}
+
+int sslrl__same_contacts(const sslrl_world_params *p, const sslrl_state *s, const sslrl_command *c,
+                         int n, const sslrl__substep_log *log)
+{
+    double vdes[3], pose[3] = {s->robot[0], s->robot[1], s->robot[2]};
+    double vel[3] = {s->robot_vel[0], s->robot_vel[1], s->robot_vel[2]};
+    sslrl__command_velocity(s->robot[2], c, vdes);
+    for (int k = 0; k < n; k++) {
+        double at[3] = {pose[0], pose[1], pose[2]}, nv[3] = {vel[0], vel[1], vel[2]}, rv[3];
+        ssl_robot_substep(p, vdes, pose, nv);
+        for (int i = 0; i < 3; i++)
+            rv[i] = 0.5 * (vel[i] + nv[i]);
+        memcpy(vel, nv, sizeof vel);
+        ssl_contact g;
+        int kind = ssl_contact_kind(p, at, rv, &log->ball[4 * k], 0, &g);
+        if (kind == SSL_FRONT || (kind == SSL_APART) != !log->contact[k])
+            return 0;
+    }
     return 1;
 }
 
@@ -781,10 +835,17 @@ static void ssl_kick(const sslrl_world_params *p, sslrl_state *s, double heading
     s->ball[3] = along * dy + vt * dx;
 }
 
-/* Runs the substeps of one decision; returns how many ran. with_robot = 0
- * leaves the agent out of the ball's collisions (the ghost rollout). */
-static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, double *ball_xy)
+/* Runs the substeps of one decision; returns how many ran. body:
+ * BODY_NONE leaves the agent out of the ball's collisions (the ghost
+ * rollout), BODY_ROUND gives the SSL robot a round body. log, if not
+ * NULL, receives the ball's state before each substep and whether the
+ * agent touched it; w->min_gap2 the smallest squared ball-agent distance
+ * at a substep's start. */
+enum { BODY_NONE = 0, BODY_REAL = 1, BODY_ROUND = 2 };
+static int run_substeps(sslrl_world *w, const sslrl_command *c, int body, double *ball_xy,
+                        sslrl__substep_log *log)
 {
+    const int with_robot = body != BODY_NONE;
     const sslrl_world_params *p = &w->p;
     sslrl_state *s = &w->s;
     const double dt = p->substep;
@@ -827,6 +888,8 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
             ball_xy[2 * k] = s->ball[0];
             ball_xy[2 * k + 1] = s->ball[1];
         }
+        if (log)
+            memcpy(&log->ball[4 * k], s->ball, 4 * sizeof(double));
         /* The robot over this substep: where it starts, how fast it goes. */
         double rv[3] = {vel[0], vel[1], vel[2]}, at[3];
         if (ssl) {
@@ -837,7 +900,6 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
                 rv[i] = 0.5 * (rvel[i] + nv[i]);
             memcpy(rvel, nv, sizeof rvel);
             place_kinematic(w->robot, at[0], at[1], p->robot_height / 2, rv[0], rv[1]);
-            dBodySetAngularVel(w->robot, 0, 0, rv[2]);
         } else {
             sslrl_world_robot_pose(from.robot, c, k * dt, at);
             place_kinematic(w->robot, at[0], at[1], p->robot_height / 2, vel[0], vel[1]);
@@ -861,9 +923,14 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
             for (int i = 0; i < w->n_walls; i++)
                 n_contacts += collide_ball(w, w->walls[i], NULL, p->wall_restitution);
         int hit_robot = 0;
+        double gx = s->ball[0] - at[0], gy = s->ball[1] - at[1];
+        if (gx * gx + gy * gy < w->min_gap2)
+            w->min_gap2 = gx * gx + gy * gy;
         if (with_robot && near_body(p, s->ball, at[0], at[1]))
-            hit_robot = ssl ? ssl_robot_contact(w, at, rv)
+            hit_robot = ssl ? ssl_robot_contact(w, at, rv, body == BODY_ROUND)
                             : collide_ball(w, w->grobot, w->robot, p->robot_restitution);
+        if (log)
+            log->contact[k] = (unsigned char)hit_robot;
         int hit_keeper = has_keeper && near_body(p, s->ball, s->keeper[0], s->keeper[1])
                              ? collide_ball(w, w->gkeeper, w->keeper, p->robot_restitution)
                              : 0;
@@ -922,10 +989,25 @@ int sslrl_world_step(sslrl_world *w, const sslrl_command *c)
         return SSLRL_OK;
     ode_thread();
     const sslrl_state from = w->s;
-    w->last_n = run_substeps(w, c, 1, NULL);
+    w->last_n = run_substeps(w, c, BODY_REAL, NULL, NULL);
     sslrl__finish_robot(&w->p, &w->s, &from, c, w->last_n);
     return SSLRL_OK;
 }
+
+int sslrl__world_step_round(sslrl_world *w, const sslrl_command *c, sslrl__substep_log *log)
+{
+    w->last_n = 0;
+    if (w->s.outcome != SSLRL_OUTCOME_NONE)
+        return 0;
+    ode_thread();
+    const sslrl_state from = w->s;
+    w->last_n = run_substeps(w, c, BODY_ROUND, NULL, log);
+    sslrl__finish_robot(&w->p, &w->s, &from, c, w->last_n);
+    return w->last_n;
+}
+
+void sslrl__world_reset_gap(sslrl_world *w) { w->min_gap2 = INFINITY; }
+double sslrl__world_min_gap2(const sslrl_world *w) { return w->min_gap2; }
 
 int sslrl_world_step_ghost(sslrl_world *w, const sslrl_command *c, double *ball_xy, int *n_run)
 {
@@ -939,7 +1021,7 @@ int sslrl_world_step_ghost(sslrl_world *w, const sslrl_command *c, double *ball_
     ode_thread();
     sslrl_command still = *c;
     still.kick = 0;
-    *n_run = run_substeps(w, &still, 0, ball_xy);
+    *n_run = run_substeps(w, &still, BODY_NONE, ball_xy, NULL);
     return SSLRL_OK;
 }
 

@@ -21,6 +21,27 @@ void sslrl__robot_path(const sslrl_world_params *p, const sslrl_state *s, const 
  * distance plus a safety margin). */
 double sslrl__touch_distance(const sslrl_world_params *p);
 
+/* What one rollout saw at each substep's start: the ball (x, y, vx, vy)
+ * and whether the agent touched it. */
+typedef struct sslrl__substep_log {
+    double ball[4 * SSLRL_MAX_SUBSTEPS];
+    unsigned char contact[SSLRL_MAX_SUBSTEPS];
+} sslrl__substep_log;
+
+/* The SSL model: sslrl_world_step() with the agent's body made round (no
+ * flat front), logging every substep. Returns the substeps run. */
+int sslrl__world_step_round(sslrl_world *w, const sslrl_command *c, sslrl__substep_log *log);
+/* 1 if the real (flat-fronted) body under command c from s meets the
+ * ball at every one of the n logged substeps of a round-body rollout
+ * exactly as the round body did: no front contact, and a round contact
+ * where the rollout had one. Then the two rollouts are identical. */
+int sslrl__same_contacts(const sslrl_world_params *p, const sslrl_state *s, const sslrl_command *c,
+                         int n, const sslrl__substep_log *log);
+/* The smallest squared ball-agent distance at a substep's start since the
+ * last reset. */
+void sslrl__world_reset_gap(sslrl_world *w);
+double sslrl__world_min_gap2(const sslrl_world *w);
+
 /* Substeps run by the last sslrl_world_step() (0 if it started terminal). */
 int sslrl__world_last_substeps(const sslrl_world *w);
 
