@@ -24,7 +24,9 @@ struct sslrl_skill {
     double cand_score[SSLRL_MAX_ACTIONS];
     double ball_xy[2 * SSLRL_MAX_SUBSTEPS];
     double robot_xy[2 * SSLRL_MAX_SUBSTEPS];
-    sslrl__substep_log log;
+    int turn_n;                      /* SSL: substeps of the cached turning, */
+    double turn_h[SSLRL_N_OMEGAS];   /* heading and turning rate after them */
+    double turn_w[SSLRL_N_OMEGAS];   /* at each of the nine rates */
 };
 
 int sslrl_skill_create(const sslrl_experiment *e, const sslrl_world_params *p, const sslrl_mlp *m,
@@ -92,12 +94,34 @@ static int may_touch(sslrl_skill *k, const sslrl_state *s, const sslrl_command *
 }
 
 /* Fills next[a] for the nine actions first..first+8 that share one
- * translation, from one physical state `base` reached after n substeps. */
+ * translation, from one physical state `base` reached after n substeps.
+ * The SSL robot's pose comes from its translation, once, and the turning
+ * of each rate, once per decision (k->turn_*). */
 static void fan_out(sslrl_skill *k, const sslrl_state *s, const sslrl_state *base, int first, int n)
 {
+    if (k->p.robot_model != SSLRL_ROBOT_SSL) {
+        for (int j = 0; j < SSLRL_N_OMEGAS; j++) {
+            k->next[first + j] = *base;
+            sslrl__finish_robot(&k->p, &k->next[first + j], s, &k->cmd[first + j], n);
+        }
+        return;
+    }
+    double pos[2], vel[2];
+    sslrl__ssl_translation(&k->p, s, &k->cmd[first], n, pos, vel);
     for (int j = 0; j < SSLRL_N_OMEGAS; j++) {
-        k->next[first + j] = *base;
-        sslrl__finish_robot(&k->p, &k->next[first + j], s, &k->cmd[first + j], n);
+        sslrl_state *nx = &k->next[first + j];
+        *nx = *base;
+        nx->robot[0] = pos[0];
+        nx->robot[1] = pos[1];
+        nx->robot_vel[0] = vel[0];
+        nx->robot_vel[1] = vel[1];
+        if (n == k->turn_n) {
+            nx->robot[2] = k->turn_h[j];
+            nx->robot_vel[2] = k->turn_w[j];
+        } else {
+            sslrl__ssl_turning(&k->p, s, k->cmd[first + j].omega, n, &nx->robot[2], &nx->robot_vel[2]);
+        }
+        sslrl__robot_checks(&k->p, nx);
     }
 }
 
@@ -109,43 +133,16 @@ static void rollout(sslrl_skill *k, const sslrl_state *s, int a)
     sslrl_world_get_state(k->w, &k->next[a]);
 }
 
-/* The SSL model's nine actions of one translation that may touch the
- * ball: one rollout with a round body, shared by every turning rate whose
- * flat front meets the ball exactly as the round body did (then the two
- * rollouts are the same, sslrl__same_contacts); its own rollout for each
- * other one. Returns the rollouts run. */
-static int ssl_translation(sslrl_skill *k, const sslrl_state *s, int first)
-{
-    sslrl_state base;
-    sslrl_world_set_state(k->w, s);
-    int n = sslrl__world_step_round(k->w, &k->cmd[first], &k->log);
-    sslrl_world_get_state(k->w, &base);
-    int runs = 1;
-    for (int j = 0; j < SSLRL_N_OMEGAS; j++) {
-        int a = first + j;
-        if (sslrl__same_contacts(&k->p, s, &k->cmd[a], n, &k->log)) {
-            k->next[a] = base;
-            sslrl__finish_robot(&k->p, &k->next[a], s, &k->cmd[a], n);
-        } else {
-            rollout(k, s, a);
-            runs++;
-        }
-    }
-    return runs;
-}
-
 /* The nine actions first..first+8 of one translation: the ghost's ball if
- * they cannot touch it; else one ODE rollout for all nine when the body is
- * round (the paper model: turning changes nothing physical), and as few
- * as the flat front allows for the SSL model. Returns the rollouts run. */
+ * they cannot touch it; else one ODE rollout for all nine, since turning
+ * within a step moves no ball (the paper model's body is round, the SSL
+ * model's body keeps the step's first heading). Returns the rollouts run. */
 static int translation(sslrl_skill *k, const sslrl_state *s, int first, const sslrl_state *ghost, int n_run)
 {
     if (!may_touch(k, s, &k->cmd[first], n_run)) {
         fan_out(k, s, ghost, first, n_run);
         return 0;
     }
-    if (k->p.robot_model == SSLRL_ROBOT_SSL)
-        return ssl_translation(k, s, first);
     sslrl_state rep;
     sslrl_world_set_state(k->w, s);
     sslrl_world_step(k->w, &k->cmd[first]);
@@ -211,38 +208,39 @@ static int kick_checks(sslrl_skill *k, int n_live)
     return checks;
 }
 
-/* The SSL model's nine kick actions, the ball at the kicker: one round-body
- * kick followed to its outcome, shared by every turning rate whose front
- * meets the ball in the kick's step as the round body did, when the ball
- * never comes within reach of the robot afterwards (where the robot is
- * does not depend on its turning rate); a rollout of its own otherwise. */
+/* The SSL model's nine kick actions, the ball at the kicker: the kick's
+ * step is the same for all nine (the body keeps its first heading), then
+ * the kicked ball is followed to its outcome once, shared by all nine when
+ * it never comes back within reach of the robot (whose place does not
+ * depend on its turning); a rollout of its own for each otherwise. */
 static int ssl_kicks(sslrl_skill *k, const sslrl_state *s, int n_moving)
 {
     sslrl_state fin;
     const sslrl_command still = {0, 0, 0, 0};
     sslrl_world_set_state(k->w, s);
-    int n1 = sslrl__world_step_round(k->w, &k->cmd[n_moving], &k->log), m = 0;
+    sslrl_world_step(k->w, &k->cmd[n_moving]);
+    int n1 = sslrl__world_last_substeps(k->w), m = 0;
     sslrl_world_get_state(k->w, &fin);
     sslrl__world_reset_gap(k->w);
-    while (fin.outcome == SSLRL_OUTCOME_NONE) { /* the kicked ball, to its outcome */
-        m += sslrl__world_step_round(k->w, &still, NULL);
+    while (fin.kicked && fin.outcome == SSLRL_OUTCOME_NONE) {
+        sslrl_world_step(k->w, &still);
+        m += sslrl__world_last_substeps(k->w);
         sslrl_world_get_state(k->w, &fin);
     }
     double reach = k->p.robot_radius + k->p.ball_radius;
-    int apart = sslrl__world_min_gap2(k->w) >= reach * reach, runs = 1;
+    if (!fin.kicked || sslrl__world_min_gap2(k->w) < reach * reach) {
+        for (int j = 0; j < SSLRL_N_OMEGAS; j++)
+            rollout(k, s, n_moving + j);
+        return 1 + SSLRL_N_OMEGAS;
+    }
     for (int j = 0; j < SSLRL_N_OMEGAS; j++) {
         int a = n_moving + j;
-        if (apart && fin.kicked && sslrl__same_contacts(&k->p, s, &k->cmd[a], n1, &k->log)) {
-            sslrl_state mid = *s;
-            sslrl_world_robot_motion(&k->p, s, &k->cmd[a], n1, mid.robot, mid.robot_vel);
-            k->next[a] = fin;
-            sslrl_world_robot_motion(&k->p, &mid, &still, m, k->next[a].robot, k->next[a].robot_vel);
-        } else {
-            rollout(k, s, a);
-            runs++;
-        }
+        sslrl_state mid = *s;
+        sslrl_world_robot_motion(&k->p, s, &k->cmd[a], n1, mid.robot, mid.robot_vel);
+        k->next[a] = fin;
+        sslrl_world_robot_motion(&k->p, &mid, &still, m, k->next[a].robot, k->next[a].robot_vel);
     }
-    return runs;
+    return 1;
 }
 
 /* The paper model's nine kick actions from one followed kick. */
@@ -274,6 +272,14 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
     const sslrl_experiment *e = &k->e;
     const int n_act = e->n_actions, n_moving = n_act - SSLRL_N_OMEGAS;
     int rollouts = 0, n_run;
+
+    /* 0. The SSL robot's turning at each rate over a whole step. */
+    k->turn_n = -1;
+    if (k->p.robot_model == SSLRL_ROBOT_SSL) {
+        k->turn_n = sslrl_world_substeps(k->w);
+        for (int j = 0; j < SSLRL_N_OMEGAS; j++)
+            sslrl__ssl_turning(&k->p, s, e->omegas[j], k->turn_n, &k->turn_h[j], &k->turn_w[j]);
+    }
 
     /* 1. The ball's own rollout, without the agent. */
     sslrl_state ghost;

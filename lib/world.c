@@ -140,6 +140,17 @@ int sslrl_field_defense_border(const sslrl_field *f, double x, double y, double 
     double gx = f->length / 2;
     if (sslrl_field_in_defense(f, x, y))
         return SSLRL_EINVAL;
+    if (f->defense_shape == SSLRL_DEFENSE_RECT) {
+        /* The segment leaves the rectangle at its back line or a side. */
+        double t = 1.0;
+        if (x < gx - f->defense_depth)
+            t = f->defense_depth / (gx - x);
+        if (fabs(y) > f->defense_width / 2 && f->defense_width / 2 / fabs(y) < t)
+            t = f->defense_width / 2 / fabs(y);
+        *bx = gx + t * (x - gx);
+        *by = t * y;
+        return SSLRL_OK;
+    }
     /* Bisection on the segment goal centre -> (x, y): inside at 0, outside at 1. */
     double lo = 0.0, hi = 1.0;
     for (int i = 0; i < 60; i++) {
@@ -315,13 +326,13 @@ double sslrl_world_front_distance(const sslrl_world_params *p)
 
 /* One substep of the SSL robot: its velocity moves towards the commanded
  * one by at most robot_accel * dt (as a vector) and robot_alpha * dt; the
- * pose moves by the substep's mean velocity. */
-static void ssl_robot_substep(const sslrl_world_params *p, const double vdes[3], double pose[3],
-                              double vel[3])
+ * pose moves by the substep's mean velocity. Translation and turning are
+ * independent: ssl_translate() and ssl_turn() are its two halves. */
+static void ssl_translate(const sslrl_world_params *p, const double vdes[2], double pos[2], double vel[2])
 {
     const double dt = p->substep;
     double dx = vdes[0] - vel[0], dy = vdes[1] - vel[1], d = sqrt(dx * dx + dy * dy);
-    double lim = p->robot_accel * dt, nv[3];
+    double lim = p->robot_accel * dt, nv[2];
     if (d > lim) {
         nv[0] = vel[0] + dx * (lim / d);
         nv[1] = vel[1] + dy * (lim / d);
@@ -329,14 +340,48 @@ static void ssl_robot_substep(const sslrl_world_params *p, const double vdes[3],
         nv[0] = vdes[0];
         nv[1] = vdes[1];
     }
-    double dw = vdes[2] - vel[2], wl = p->robot_alpha * dt;
-    nv[2] = dw > wl ? vel[2] + wl : dw < -wl ? vel[2] - wl : vdes[2];
-    pose[0] += 0.5 * (vel[0] + nv[0]) * dt;
-    pose[1] += 0.5 * (vel[1] + nv[1]) * dt;
-    pose[2] = sslrl_wrap_angle(pose[2] + 0.5 * (vel[2] + nv[2]) * dt);
+    pos[0] += 0.5 * (vel[0] + nv[0]) * dt;
+    pos[1] += 0.5 * (vel[1] + nv[1]) * dt;
     vel[0] = nv[0];
     vel[1] = nv[1];
-    vel[2] = nv[2];
+}
+
+static void ssl_turn(const sslrl_world_params *p, double wdes, double *h, double *w)
+{
+    const double dt = p->substep;
+    double dw = wdes - *w, wl = p->robot_alpha * dt;
+    double nw = dw > wl ? *w + wl : dw < -wl ? *w - wl : wdes;
+    *h = sslrl_wrap_angle(*h + 0.5 * (*w + nw) * dt);
+    *w = nw;
+}
+
+static void ssl_robot_substep(const sslrl_world_params *p, const double vdes[3], double pose[3],
+                              double vel[3])
+{
+    ssl_translate(p, vdes, pose, vel);
+    ssl_turn(p, vdes[2], &pose[2], &vel[2]);
+}
+
+void sslrl__ssl_translation(const sslrl_world_params *p, const sslrl_state *s, const sslrl_command *c,
+                            int n, double pos[2], double vel[2])
+{
+    double vdes[3];
+    sslrl__command_velocity(s->robot[2], c, vdes);
+    pos[0] = s->robot[0];
+    pos[1] = s->robot[1];
+    vel[0] = s->robot_vel[0];
+    vel[1] = s->robot_vel[1];
+    for (int k = 0; k < n; k++)
+        ssl_translate(p, vdes, pos, vel);
+}
+
+void sslrl__ssl_turning(const sslrl_world_params *p, const sslrl_state *s, double omega, int n,
+                        double *h, double *w)
+{
+    *h = s->robot[2];
+    *w = s->robot_vel[2];
+    for (int k = 0; k < n; k++)
+        ssl_turn(p, omega, h, w);
 }
 
 void sslrl_world_robot_motion(const sslrl_world_params *p, const sslrl_state *s, const sslrl_command *c,
@@ -348,12 +393,9 @@ void sslrl_world_robot_motion(const sslrl_world_params *p, const sslrl_state *s,
         sslrl__command_velocity(start[2], c, vel);
         return;
     }
-    double vdes[3];
-    sslrl__command_velocity(s->robot[2], c, vdes);
-    double ps[3] = {s->robot[0], s->robot[1], s->robot[2]};
-    double vs[3] = {s->robot_vel[0], s->robot_vel[1], s->robot_vel[2]};
-    for (int k = 0; k < n; k++)
-        ssl_robot_substep(p, vdes, ps, vs);
+    double ps[3], vs[3];
+    sslrl__ssl_translation(p, s, c, n, ps, vs);
+    sslrl__ssl_turning(p, s, c->omega, n, &ps[2], &vs[2]);
     memcpy(pose, ps, sizeof ps);
     memcpy(vel, vs, sizeof vs);
 }
@@ -385,6 +427,11 @@ void sslrl__finish_robot(const sslrl_world_params *p, sslrl_state *s, const sslr
                          const sslrl_command *c, int n_run)
 {
     sslrl_world_robot_motion(p, from, c, n_run, s->robot, s->robot_vel);
+    sslrl__robot_checks(p, s);
+}
+
+void sslrl__robot_checks(const sslrl_world_params *p, sslrl_state *s)
+{
     if (s->outcome != SSLRL_OUTCOME_NONE)
         return;
     const sslrl_field *f = &p->field;
@@ -650,39 +697,30 @@ static void ball_checks(const sslrl_world_params *p, sslrl_state *s, int hit_kee
         s->outcome = SSLRL_OUTCOME_SHORT;
 }
 
-/* What the SSL robot's body does to the ball in one substep. The body is
- * a cylinder of robot_radius cut flat at kicker_distance in front; the
- * robot stands at `at` and moves at rv (mean translation and turning rate
- * over the substep). A contact on the round part is computed in the field
- * frame from the translation alone (turning moves that surface along
- * itself), so it is the same for every heading and turning rate; a
- * contact on the flat front or its corners also takes the turning into
- * account. Returns SSL_APART (no overlap, or the ball already moving away:
- * a separating contact pushes nothing), SSL_ROUND or SSL_FRONT, and the
- * contact in *g. round = 1 treats the whole body as round. */
-enum { SSL_APART = 0, SSL_ROUND = 1, SSL_FRONT = 2 };
-typedef struct { double n[2], depth, v[2]; } ssl_contact;
-
-static int ssl_contact_kind(const sslrl_world_params *p, const double at[3], const double rv[3],
-                            const double *ball, int round, ssl_contact *g)
+/* The SSL robot's contact with the ball. The body is a cylinder of
+ * robot_radius cut flat at kicker_distance in front, standing at `at`
+ * (whose heading is the decision step's first: the body's orientation is
+ * sampled once a step, like the kick, so turning within a step moves no
+ * ball and every turning rate of a translation shares one rollout) and
+ * moving at the translation velocity rv. Adds an ODE contact when the ball
+ * overlaps the body and is not already moving away from it (a separating
+ * contact pushes nothing); returns 1 if it did. */
+static int ssl_robot_contact(sslrl_world *w, const double at[3], const double rv[2])
 {
+    const sslrl_world_params *p = &w->p;
+    const double *ball = w->s.ball;
     double dx = ball[0] - at[0], dy = ball[1] - at[1], d2 = dx * dx + dy * dy;
     double R = p->robot_radius, reach = R + p->ball_radius;
-    if (d2 >= reach * reach)
-        return SSL_APART;
+    if (d2 >= reach * reach || d2 <= 0)
+        return 0;
     double d = sqrt(d2), c = cos(at[2]), sn = sin(at[2]);
     double lx = dx * c + dy * sn, ly = -dx * sn + dy * c, F = p->kicker_distance;
-    int kind = SSL_ROUND;
-    if (round || (d > 0 && R * lx <= F * d)) {
-        if (d <= 0)
-            return SSL_APART;
-        g->n[0] = dx / d;
-        g->n[1] = dy / d;
-        g->depth = reach - d;
-        g->v[0] = rv[0];
-        g->v[1] = rv[1];
-    } else {
-        kind = SSL_FRONT;
+    double n[2], depth;
+    if (R * lx <= F * d) { /* the round part */
+        n[0] = dx / d;
+        n[1] = dy / d;
+        depth = reach - d;
+    } else { /* the flat front, or one of its corners */
         double half = sqrt(R * R - F * F), nx, ny, dist;
         if (lx >= F && fabs(ly) <= half) {
             nx = 1;
@@ -692,44 +730,27 @@ static int ssl_contact_kind(const sslrl_world_params *p, const double at[3], con
             double cy = ly >= 0 ? half : -half, ex = lx - F, ey = ly - cy;
             dist = sqrt(ex * ex + ey * ey);
             if (dist <= 0)
-                return SSL_APART;
+                return 0;
             nx = ex / dist;
             ny = ey / dist;
         }
         if (dist >= p->ball_radius)
-            return SSL_APART;
-        g->n[0] = nx * c - ny * sn;
-        g->n[1] = nx * sn + ny * c;
-        g->depth = p->ball_radius - dist;
-        /* the surface's velocity at the contact point, turning included */
-        double px = ball[0] - g->n[0] * p->ball_radius, py = ball[1] - g->n[1] * p->ball_radius;
-        g->v[0] = rv[0] - rv[2] * (py - at[1]);
-        g->v[1] = rv[1] + rv[2] * (px - at[0]);
+            return 0;
+        n[0] = nx * c - ny * sn;
+        n[1] = nx * sn + ny * c;
+        depth = p->ball_radius - dist;
     }
-    if ((ball[2] - g->v[0]) * g->n[0] + (ball[3] - g->v[1]) * g->n[1] > 0)
-        return SSL_APART;
-    return kind;
-}
-
-/* Adds the ODE contact of ssl_contact_kind(); returns 1 if there is one.
- * The kinematic body moves at the contact surface's velocity for the
- * substep (it touches nothing else). */
-static int ssl_robot_contact(sslrl_world *w, const double at[3], const double rv[3], int round)
-{
-    const sslrl_world_params *p = &w->p;
-    ssl_contact g;
-    if (ssl_contact_kind(p, at, rv, w->s.ball, round, &g) == SSL_APART)
+    if ((ball[2] - rv[0]) * n[0] + (ball[3] - rv[1]) * n[1] > 0)
         return 0;
-    dBodySetLinearVel(w->robot, g.v[0], g.v[1], 0);
-    dBodySetAngularVel(w->robot, 0, 0, 0);
+    dBodySetLinearVel(w->robot, rv[0], rv[1], 0);
     dContact ct;
     memset(&ct, 0, sizeof ct);
-    ct.geom.pos[0] = w->s.ball[0] - g.n[0] * p->ball_radius;
-    ct.geom.pos[1] = w->s.ball[1] - g.n[1] * p->ball_radius;
+    ct.geom.pos[0] = ball[0] - n[0] * p->ball_radius;
+    ct.geom.pos[1] = ball[1] - n[1] * p->ball_radius;
     ct.geom.pos[2] = p->ball_radius;
-    ct.geom.normal[0] = g.n[0];
-    ct.geom.normal[1] = g.n[1];
-    ct.geom.depth = g.depth;
+    ct.geom.normal[0] = n[0];
+    ct.geom.normal[1] = n[1];
+    ct.geom.depth = depth;
     ct.geom.g1 = w->gball;
     ct.geom.g2 = w->grobot;
     ct.surface.mode = dContactBounce | dContactApprox1;
@@ -738,26 +759,6 @@ static int ssl_robot_contact(sslrl_world *w, const double at[3], const double rv
     ct.surface.bounce_vel = 0.01;
     dJointID j = dJointCreateContact(w->world, w->contacts, &ct);
     dJointAttach(j, w->ball, w->robot);
-    return 1;
-}
-
-int sslrl__same_contacts(const sslrl_world_params *p, const sslrl_state *s, const sslrl_command *c,
-                         int n, const sslrl__substep_log *log)
-{
-    double vdes[3], pose[3] = {s->robot[0], s->robot[1], s->robot[2]};
-    double vel[3] = {s->robot_vel[0], s->robot_vel[1], s->robot_vel[2]};
-    sslrl__command_velocity(s->robot[2], c, vdes);
-    for (int k = 0; k < n; k++) {
-        double at[3] = {pose[0], pose[1], pose[2]}, nv[3] = {vel[0], vel[1], vel[2]}, rv[3];
-        ssl_robot_substep(p, vdes, pose, nv);
-        for (int i = 0; i < 3; i++)
-            rv[i] = 0.5 * (vel[i] + nv[i]);
-        memcpy(vel, nv, sizeof vel);
-        ssl_contact g;
-        int kind = ssl_contact_kind(p, at, rv, &log->ball[4 * k], 0, &g);
-        if (kind == SSL_FRONT || (kind == SSL_APART) != !log->contact[k])
-            return 0;
-    }
     return 1;
 }
 
@@ -835,17 +836,12 @@ static void ssl_kick(const sslrl_world_params *p, sslrl_state *s, double heading
     s->ball[3] = along * dy + vt * dx;
 }
 
-/* Runs the substeps of one decision; returns how many ran. body:
- * BODY_NONE leaves the agent out of the ball's collisions (the ghost
- * rollout), BODY_ROUND gives the SSL robot a round body. log, if not
- * NULL, receives the ball's state before each substep and whether the
- * agent touched it; w->min_gap2 the smallest squared ball-agent distance
- * at a substep's start. */
-enum { BODY_NONE = 0, BODY_REAL = 1, BODY_ROUND = 2 };
-static int run_substeps(sslrl_world *w, const sslrl_command *c, int body, double *ball_xy,
-                        sslrl__substep_log *log)
+/* Runs the substeps of one decision; returns how many ran. with_robot = 0
+ * leaves the agent out of the ball's collisions (the ghost rollout).
+ * w->min_gap2 keeps the smallest squared ball-agent distance at a
+ * substep's start. */
+static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, double *ball_xy)
 {
-    const int with_robot = body != BODY_NONE;
     const sslrl_world_params *p = &w->p;
     sslrl_state *s = &w->s;
     const double dt = p->substep;
@@ -888,8 +884,6 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int body, double
             ball_xy[2 * k] = s->ball[0];
             ball_xy[2 * k + 1] = s->ball[1];
         }
-        if (log)
-            memcpy(&log->ball[4 * k], s->ball, 4 * sizeof(double));
         /* The robot over this substep: where it starts, how fast it goes. */
         double rv[3] = {vel[0], vel[1], vel[2]}, at[3];
         if (ssl) {
@@ -927,10 +921,8 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int body, double
         if (gx * gx + gy * gy < w->min_gap2)
             w->min_gap2 = gx * gx + gy * gy;
         if (with_robot && near_body(p, s->ball, at[0], at[1]))
-            hit_robot = ssl ? ssl_robot_contact(w, at, rv, body == BODY_ROUND)
+            hit_robot = ssl ? ssl_robot_contact(w, (double[3]){at[0], at[1], from.robot[2]}, rv)
                             : collide_ball(w, w->grobot, w->robot, p->robot_restitution);
-        if (log)
-            log->contact[k] = (unsigned char)hit_robot;
         int hit_keeper = has_keeper && near_body(p, s->ball, s->keeper[0], s->keeper[1])
                              ? collide_ball(w, w->gkeeper, w->keeper, p->robot_restitution)
                              : 0;
@@ -989,21 +981,9 @@ int sslrl_world_step(sslrl_world *w, const sslrl_command *c)
         return SSLRL_OK;
     ode_thread();
     const sslrl_state from = w->s;
-    w->last_n = run_substeps(w, c, BODY_REAL, NULL, NULL);
+    w->last_n = run_substeps(w, c, 1, NULL);
     sslrl__finish_robot(&w->p, &w->s, &from, c, w->last_n);
     return SSLRL_OK;
-}
-
-int sslrl__world_step_round(sslrl_world *w, const sslrl_command *c, sslrl__substep_log *log)
-{
-    w->last_n = 0;
-    if (w->s.outcome != SSLRL_OUTCOME_NONE)
-        return 0;
-    ode_thread();
-    const sslrl_state from = w->s;
-    w->last_n = run_substeps(w, c, BODY_ROUND, NULL, log);
-    sslrl__finish_robot(&w->p, &w->s, &from, c, w->last_n);
-    return w->last_n;
 }
 
 void sslrl__world_reset_gap(sslrl_world *w) { w->min_gap2 = INFINITY; }
@@ -1021,7 +1001,7 @@ int sslrl_world_step_ghost(sslrl_world *w, const sslrl_command *c, double *ball_
     ode_thread();
     sslrl_command still = *c;
     still.kick = 0;
-    *n_run = run_substeps(w, &still, BODY_NONE, ball_xy, NULL);
+    *n_run = run_substeps(w, &still, 0, ball_xy);
     return SSLRL_OK;
 }
 

@@ -13,6 +13,16 @@ void sslrl__command_velocity(double heading, const sslrl_command *c, double vel[
  * terminal checks: out of the field, in the defense area, time limit. */
 void sslrl__finish_robot(const sslrl_world_params *p, sslrl_state *s, const sslrl_state *from,
                          const sslrl_command *c, int n_run);
+/* The robot's terminal checks alone (out, defense area, time limit), for
+ * a state whose pose and velocity are already set. */
+void sslrl__robot_checks(const sslrl_world_params *p, sslrl_state *s);
+/* The SSL robot's motion in two independent halves: the translation of
+ * command c over n substeps from s, and the turning at omega. Together
+ * they are sslrl_world_robot_motion(). */
+void sslrl__ssl_translation(const sslrl_world_params *p, const sslrl_state *s, const sslrl_command *c,
+                            int n, double pos[2], double vel[2]);
+void sslrl__ssl_turning(const sslrl_world_params *p, const sslrl_state *s, double omega, int n,
+                        double *h, double *w);
 /* The agent's centre at the start of each of n substeps of c begun in s
  * (2 n doubles): where every rollout puts it for that substep's contacts. */
 void sslrl__robot_path(const sslrl_world_params *p, const sslrl_state *s, const sslrl_command *c,
@@ -21,22 +31,6 @@ void sslrl__robot_path(const sslrl_world_params *p, const sslrl_state *s, const 
  * distance plus a safety margin). */
 double sslrl__touch_distance(const sslrl_world_params *p);
 
-/* What one rollout saw at each substep's start: the ball (x, y, vx, vy)
- * and whether the agent touched it. */
-typedef struct sslrl__substep_log {
-    double ball[4 * SSLRL_MAX_SUBSTEPS];
-    unsigned char contact[SSLRL_MAX_SUBSTEPS];
-} sslrl__substep_log;
-
-/* The SSL model: sslrl_world_step() with the agent's body made round (no
- * flat front), logging every substep. Returns the substeps run. */
-int sslrl__world_step_round(sslrl_world *w, const sslrl_command *c, sslrl__substep_log *log);
-/* 1 if the real (flat-fronted) body under command c from s meets the
- * ball at every one of the n logged substeps of a round-body rollout
- * exactly as the round body did: no front contact, and a round contact
- * where the rollout had one. Then the two rollouts are identical. */
-int sslrl__same_contacts(const sslrl_world_params *p, const sslrl_state *s, const sslrl_command *c,
-                         int n, const sslrl__substep_log *log);
 /* The smallest squared ball-agent distance at a substep's start since the
  * last reset. */
 void sslrl__world_reset_gap(sslrl_world *w);

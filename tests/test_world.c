@@ -114,6 +114,16 @@ static void test_defense_border(void **st)
     assert_true(fabs(d - 0.8) < 1e-9);
     assert_true(fabs((by - 0.0) * (1.0 - 3.025) - (bx - 3.025) * 1.5) < 1e-9);
     assert_int_equal(sslrl_field_defense_border(f, 3.0, 0.0, &bx, &by), SSLRL_EINVAL);
+    /* Division B's rectangle (2 m wide, 1 m deep): out through the back
+     * line, or through a side, on the ball-goal line. */
+    sslrl_field b;
+    sslrl_field_preset_get(SSLRL_FIELD_DIV_B, &b);
+    assert_int_equal(sslrl_field_defense_border(&b, 0.0, 0.0, &bx, &by), SSLRL_OK);
+    assert_true(fabs(bx - 3.5) < 1e-12 && by == 0);
+    assert_int_equal(sslrl_field_defense_border(&b, 4.0, 3.0, &bx, &by), SSLRL_OK);
+    assert_true(fabs(by - 1.0) < 1e-12 && fabs(bx - (4.5 - 0.5 / 3)) < 1e-12);
+    assert_int_equal(sslrl_field_defense_border(&b, 2.5, -1.0, &bx, &by), SSLRL_OK);
+    assert_true(fabs(bx - 3.5) < 1e-12 && fabs(by + 0.5) < 1e-12);
 }
 
 static void test_params_check(void **st)

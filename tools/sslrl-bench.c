@@ -56,11 +56,16 @@ int main(int argc, char **argv)
                                              {"weights", required_argument, 0, 'w'},
                                              {"field", required_argument, 0, 'f'},
                                              {"robot", required_argument, 0, 'r'},
+                                             {"experiment", required_argument, 0, 'e'},
                                              {"help", no_argument, 0, 'h'},
                                              {0, 0, 0, 0}};
     int c;
-    while ((c = getopt_long(argc, argv, "n:w:f:r:h", longopts, NULL)) != -1) {
-        if (c == 'f') {
+    long only = 0;
+    while ((c = getopt_long(argc, argv, "n:w:f:r:e:h", longopts, NULL)) != -1) {
+        if (c == 'e') {
+            if (tool_int("--experiment", optarg, 1, 6, &only))
+                return 2;
+        } else if (c == 'f') {
             field = optarg;
         } else if (c == 'r') {
             robot = optarg;
@@ -71,7 +76,7 @@ int main(int argc, char **argv)
             wdir = optarg;
         } else {
             fprintf(c == 'h' ? stdout : stderr,
-                    "usage: sslrl-bench [-n DECISIONS] [-w WEIGHTS_DIR] [--field F] [--robot paper|ssl]\n"
+                    "usage: sslrl-bench [-n DECISIONS] [-w WEIGHTS_DIR] [--field F] [--robot paper|ssl] [-e EXP]\n"
                     "Times sslrl_skill_decide on one thread, per experiment and per regime:\n"
                     "  far:   robot 0.3-2.0 m from the ball (no action can reach it)\n"
                     "  near:  robot 0.12-0.25 m from the ball (some actions reach it)\n"
@@ -95,6 +100,8 @@ int main(int argc, char **argv)
     double *t = malloc(sizeof(double) * (size_t)n);
     printf("exp regime  decisions  p50_ms  p99_ms  max_ms  mean_rollouts\n");
     for (int id = 1; id <= 6; id++) {
+        if (only && id != only)
+            continue;
         sslrl_experiment e;
         sslrl_experiment_for_world(id, &p, &e);
         sslrl_mlp *net = NULL;
