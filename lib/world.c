@@ -640,6 +640,18 @@ static void keeper_move(const sslrl_world_params *p, sslrl_state *s, double dt)
         k[2] = 0;
 }
 
+void sslrl_world_keeper_velocity(const sslrl_world_params *p, const sslrl_state *s, double dt,
+                                 double vel[2])
+{
+    vel[0] = vel[1] = 0;
+    if (!p || !s || s->keeper_mode == SSLRL_KEEPER_NONE || !(dt > 0))
+        return;
+    sslrl_state k = *s;
+    keeper_move(p, &k, dt);
+    vel[0] = k.keeper[2];
+    vel[1] = k.keeper[3];
+}
+
 /* Moves the keeper by its velocity; a keeper that would leave its ground
  * (the goal mouth for the confined one, the defense area for the smarter
  * one) stops at its edge instead. */

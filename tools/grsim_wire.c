@@ -426,3 +426,63 @@ int grsim_command_open(int port)
     }
     return fd;
 }
+
+/* ---- the link ------------------------------------------------------------------------- */
+
+int grsim_link_open(grsim_link *l, int timeout_ms)
+{
+    memset(l, 0, sizeof *l);
+    l->vision = grsim_vision_open(GRSIM_VISION_GROUP, GRSIM_VISION_PORT, timeout_ms);
+    l->cmd = l->vision >= 0 ? grsim_command_open(GRSIM_COMMAND_PORT) : -1;
+    if (l->cmd < 0) {
+        if (l->vision >= 0)
+            close(l->vision);
+        return -1;
+    }
+    return 0;
+}
+
+void grsim_link_close(grsim_link *l)
+{
+    if (l->vision >= 0)
+        close(l->vision);
+    if (l->cmd >= 0)
+        close(l->cmd);
+    l->vision = l->cmd = -1;
+}
+
+int grsim_link_frame(grsim_link *l, grsim_frame *f)
+{
+    uint8_t buf[65536];
+    for (int tries = 0; tries < 400; tries++) {
+        ssize_t n = recv(l->vision, buf, sizeof buf, 0);
+        if (n < 0)
+            return -1;
+        grsim_detection d;
+        if (grsim_decode_vision(buf, (size_t)n, &d) != 1)
+            continue;
+        if (l->dump && l->dump_left > 0) {
+            uint32_t len = (uint32_t)n;
+            fwrite(&len, 4, 1, l->dump);
+            fwrite(buf, 1, (size_t)n, l->dump);
+            l->dump_left--;
+        }
+        if (grsim_merge(&l->merger, &d, f))
+            return 0;
+    }
+    return -1;
+}
+
+int grsim_link_command(grsim_link *l, const grsim_command *c)
+{
+    uint8_t buf[256];
+    size_t n = grsim_encode_command(c, 0, buf, sizeof buf);
+    return n && send(l->cmd, buf, n, 0) == (ssize_t)n ? 0 : -1;
+}
+
+int grsim_link_place(grsim_link *l, const grsim_placement *p)
+{
+    uint8_t buf[1024];
+    size_t n = grsim_encode_placement(p, buf, sizeof buf);
+    return n && send(l->cmd, buf, n, 0) == (ssize_t)n ? 0 : -1;
+}

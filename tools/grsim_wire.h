@@ -14,6 +14,7 @@
 
 #include <stddef.h>
 #include <stdint.h>
+#include <stdio.h>
 
 #define GRSIM_MAX_BALLS 8
 #define GRSIM_MAX_ROBOTS 16
@@ -99,5 +100,33 @@ int grsim_merge(grsim_merger *m, const grsim_detection *d, grsim_frame *done);
 int grsim_vision_open(const char *group, int port, int timeout_ms);
 /* A UDP socket connected to grSim's command port on 127.0.0.1. */
 int grsim_command_open(int port);
+
+/* ---- a link to one grSim --------------------------------------------------- */
+
+/* Vision in, commands and placements out. */
+typedef struct grsim_link {
+    int vision, cmd;
+    grsim_merger merger;
+    FILE *dump;      /* if set, the next dump_left raw vision packets are */
+    int dump_left;   /* written to it, each after its u32 length */
+} grsim_link;
+
+/* Opens both sockets (vision with a receive timeout of timeout_ms).
+ * Returns 0, or -1 with a message on stderr. */
+int grsim_link_open(grsim_link *l, int timeout_ms);
+void grsim_link_close(grsim_link *l);
+/* Waits for the next complete vision frame. Returns 0, or -1 when vision
+ * stays silent (grSim not running in this network namespace). */
+int grsim_link_frame(grsim_link *l, grsim_frame *f);
+/* Sends one robot's command / a placement. Returns 0 or -1. */
+int grsim_link_command(grsim_link *l, const grsim_command *c);
+int grsim_link_place(grsim_link *l, const grsim_placement *p);
+
+/* The velocity at the newest of three samples 1/fps apart (a, b, c, newest
+ * first): exact under constant acceleration. */
+static inline double grsim_velocity3(double a, double b, double c, double fps)
+{
+    return (3 * a - 4 * b + c) * fps / 2;
+}
 
 #endif

@@ -13,7 +13,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/socket.h>
 #include <unistd.h>
 
 #include "grsim_wire.h"
@@ -25,44 +24,19 @@
 #define SETTLE_FRAMES 12
 
 typedef struct rec {
-    int vision, cmd;
-    grsim_merger merger;
-    FILE *out, *packets;
-    int packets_left;
+    grsim_link link;
+    FILE *out;
     sslrl_world_params p;
     sslrl_rng rng;
     double kick_speed;
 } rec;
 
-/* Waits for the next complete vision frame. Returns 0, or -1 on timeout. */
-static int next_frame(rec *r, grsim_frame *f)
-{
-    uint8_t buf[65536];
-    for (int tries = 0; tries < 400; tries++) {
-        ssize_t n = recv(r->vision, buf, sizeof buf, 0);
-        if (n < 0)
-            return -1;
-        grsim_detection d;
-        if (grsim_decode_vision(buf, (size_t)n, &d) != 1)
-            continue;
-        if (r->packets && r->packets_left > 0) {
-            uint32_t len = (uint32_t)n;
-            fwrite(&len, 4, 1, r->packets);
-            fwrite(buf, 1, (size_t)n, r->packets);
-            r->packets_left--;
-        }
-        if (grsim_merge(&r->merger, &d, f))
-            return 0;
-    }
-    return -1;
-}
+static int next_frame(rec *r, grsim_frame *f) { return grsim_link_frame(&r->link, f); }
 
 static void send_cmd(rec *r, double fwd, double left, double ang, double kick)
 {
     grsim_command c = {0, 0, fwd, left, ang, kick};
-    uint8_t buf[256];
-    size_t n = grsim_encode_command(&c, 0, buf, sizeof buf);
-    if (n && send(r->cmd, buf, n, 0) < 0)
+    if (grsim_link_command(&r->link, &c) < 0)
         perror("sslrl-grsim-record: send");
 }
 
@@ -83,9 +57,7 @@ static void place(rec *r, const double ball[4], const double robot[3])
     pl.robots[1].on = 1;
     pl.robots[1].x = -r->p.field.length / 2 - 0.2;
     pl.robots[1].y = r->p.field.width / 2 + 0.2;
-    uint8_t buf[512];
-    size_t n = grsim_encode_placement(&pl, buf, sizeof buf);
-    if (n && send(r->cmd, buf, n, 0) < 0)
+    if (grsim_link_place(&r->link, &pl) < 0)
         perror("sslrl-grsim-record: send");
 }
 
@@ -250,14 +222,13 @@ int main(int argc, char **argv)
     sslrl_world_params_init(&r.p, preset, SSLRL_ROBOT_SSL);
     r.kick_speed = r.p.kick_speed;
     sslrl_rng_seed(&r.rng, seed);
-    r.vision = grsim_vision_open(GRSIM_VISION_GROUP, GRSIM_VISION_PORT, 2000);
-    r.cmd = grsim_command_open(GRSIM_COMMAND_PORT);
+    int linked = grsim_link_open(&r.link, 2000);
     r.out = fopen(out, "w");
     if (packets) {
-        r.packets = fopen(packets, "wb");
-        r.packets_left = 48;
+        r.link.dump = fopen(packets, "wb");
+        r.link.dump_left = 48;
     }
-    if (r.vision < 0 || r.cmd < 0 || !r.out || (packets && !r.packets)) {
+    if (linked < 0 || !r.out || (packets && !r.link.dump)) {
         fprintf(stderr, "sslrl-grsim-record: cannot open the sockets or the output files\n");
         return 1;
     }
@@ -279,7 +250,8 @@ int main(int argc, char **argv)
     fprintf(stderr, "\n");
     send_cmd(&r, 0, 0, 0, 0);
     fclose(r.out);
-    if (r.packets)
-        fclose(r.packets);
+    if (r.link.dump)
+        fclose(r.link.dump);
+    grsim_link_close(&r.link);
     return 0;
 }

@@ -1,6 +1,8 @@
 /* Replaying grSim traces through a world model. */
 #include "trace.h"
 
+#include "grsim_wire.h"
+
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -38,7 +40,7 @@ static void velocity(const row *rows, int i, int heading, double *out)
                 c = b - sslrl_wrap_angle(b - c);
             }
         }
-        out[k] = (3 * a - 4 * b + c) * fps / 2;
+        out[k] = grsim_velocity3(a, b, c, fps);
     }
 }
 

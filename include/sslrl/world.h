@@ -245,6 +245,15 @@ int sslrl_world_step(sslrl_world *w, const sslrl_command *c);
 int sslrl_world_step_ghost(sslrl_world *w, const sslrl_command *c,
                            double *ball_xy, int *n_run);
 
+/* The keeper's velocity after dt seconds of its policy from state s (the
+ * confined or smarter keeper of s->keeper_mode, as sslrl_world_step()
+ * moves it every substep): towards its target, within keeper_max_speed
+ * and keeper_max_accel, from its velocity s->keeper[2..3]. For a
+ * simulator that drives the keeper by the same rule (sslrl-grsim). Writes
+ * (0, 0) without a keeper. */
+void sslrl_world_keeper_velocity(const sslrl_world_params *p, const sslrl_state *s, double dt,
+                                 double vel[2]);
+
 /* Number of substeps in one decision step. */
 int sslrl_world_substeps(const sslrl_world *w);
 
