@@ -2,7 +2,10 @@
  * against a grSim trace (sslrl-grsim-record), for both robot models; with
  * --fit, a coordinate search of the SSL model's fitted parameters.
  *
- *   sslrl-trace [--fit] [--steps out.csv] trace.csv [more.csv ...]
+ *   sslrl-trace [--fit] [--steps out.csv [--paper]] trace.csv [more.csv ...]
+ *
+ * --steps writes every step's recorded start and end and the SSL model's
+ * prediction (the paper model's with --paper), for tools/plot_trace.py.
  */
 #include <getopt.h>
 #include <stdio.h>
@@ -64,18 +67,20 @@ static void fit(const trace *t, sslrl_world_params *p)
 
 int main(int argc, char **argv)
 {
-    int do_fit = 0;
+    int do_fit = 0, paper_steps = 0;
     const char *steps_out = NULL;
     static const struct option opts[] = {
-        {"fit", 0, 0, 'f'}, {"steps", 1, 0, 's'}, {"help", 0, 0, 'h'}, {0, 0, 0, 0}};
+        {"fit", 0, 0, 'f'}, {"steps", 1, 0, 's'}, {"paper", 0, 0, 'p'}, {"help", 0, 0, 'h'}, {0, 0, 0, 0}};
     int o;
-    while ((o = getopt_long(argc, argv, "fs:h", opts, NULL)) != -1) {
+    while ((o = getopt_long(argc, argv, "fs:ph", opts, NULL)) != -1) {
         if (o == 'f')
             do_fit = 1;
+        else if (o == 'p')
+            paper_steps = 1;
         else if (o == 's')
             steps_out = optarg;
         else {
-            fprintf(stderr, "usage: sslrl-trace [--fit] [--steps out.csv] trace.csv [...]\n");
+            fprintf(stderr, "usage: sslrl-trace [--fit] [--steps out.csv [--paper]] trace.csv [...]\n");
             return o == 'h' ? 0 : 2;
         }
     }
@@ -106,10 +111,10 @@ int main(int argc, char **argv)
         fit(&all, &ssl);
     trace_errors e;
     printf("one-step (50 ms) prediction error, median / p90 / max:\n");
-    trace_replay(&all, &paper, &e, NULL);
-    print_errors("paper", &e);
     sslrl_state *pred = malloc((size_t)all.n * sizeof *pred);
-    trace_replay(&all, &ssl, &e, pred);
+    trace_replay(&all, &paper, &e, paper_steps ? pred : NULL);
+    print_errors("paper", &e);
+    trace_replay(&all, &ssl, &e, paper_steps ? NULL : pred);
     print_errors("ssl", &e);
     if (steps_out && pred) {
         FILE *f = fopen(steps_out, "w");

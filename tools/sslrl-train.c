@@ -147,8 +147,18 @@ static void sample_state(const sslrl_experiment *e, const sslrl_world_params *p,
             s->robot_vel[0] = v * cos(dir);
             s->robot_vel[1] = v * sin(dir);
         }
-        if (e->velocity_inputs) { /* the SSL robot: any velocity it can have */
-            double v = sslrl_rng_range(r, 0, 1.5), dir = sslrl_rng_range(r, -M_PI, M_PI);
+        if (e->velocity_inputs && sslrl_rng_uniform(r) < 0.6) {
+            /* The SSL robot's own velocity: behind the ball, coming in
+             * along the aim line at up to 1 m/s; elsewhere anything up
+             * to 1.5 m/s. The other states start at rest. */
+            double v, dir;
+            if (i % 3 == 2) {
+                v = sslrl_rng_range(r, 0, 1.0);
+                dir = th + sslrl_rng_range(r, -0.3, 0.3);
+            } else {
+                v = sslrl_rng_range(r, 0, 1.5);
+                dir = sslrl_rng_range(r, -M_PI, M_PI);
+            }
             s->robot_vel[0] = v * cos(dir);
             s->robot_vel[1] = v * sin(dir);
             s->robot_vel[2] = sslrl_rng_range(r, -2.0, 2.0);
