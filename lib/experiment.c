@@ -29,6 +29,7 @@ int sslrl_experiment_get(int id, sslrl_experiment *e)
     for (int i = 0; i < SSLRL_N_OMEGAS; i++)
         e->omegas[i] = frac[i] * top;
     e->n_actions = e->n_dirs * e->n_speeds * SSLRL_N_OMEGAS + SSLRL_N_OMEGAS;
+    e->hold = 1;
     e->n_vars = e->moving_ball ? 7 : 3;
     e->n_features = e->n_vars + 2;
     return SSLRL_OK;
@@ -40,6 +41,7 @@ int sslrl_experiment_for_world(int id, const sslrl_world_params *p, sslrl_experi
     if (rc != SSLRL_OK || !p || p->robot_model != SSLRL_ROBOT_SSL)
         return p ? rc : SSLRL_EINVAL;
     e->velocity_inputs = 1;
+    e->hold = SSLRL_SSL_HOLD;
     e->n_features = e->moving_ball ? 10 : 8;
     return SSLRL_OK;
 }

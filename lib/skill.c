@@ -44,6 +44,8 @@ int sslrl_skill_create(const sslrl_experiment *e, const sslrl_world_params *p, c
     k->p = *p;
     k->gamma = gamma;
     int rc = sslrl_world_create(p, &k->w);
+    if (rc == SSLRL_OK)
+        rc = sslrl__world_set_hold(k->w, e->hold);
     if (rc == SSLRL_OK) {
         int n = sslrl_mlp_n_layers(m), sizes[SSLRL_MLP_MAX_LAYERS];
         for (int i = 0; i < n; i++)
@@ -203,7 +205,7 @@ static int kick_checks(sslrl_skill *k, int n_live)
         sslrl__experiment_step(&k->e, k->w, kick, &n1, &followed);
         sslrl_world_get_state(k->w, &after);
         if (after.outcome == SSLRL_OUTCOME_GOAL)
-            k->q[a] = sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
+            k->q[a] = k->e.hold * sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
     }
     return checks;
 }
@@ -276,7 +278,7 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
     /* 0. The SSL robot's turning at each rate over a whole step. */
     k->turn_n = -1;
     if (k->p.robot_model == SSLRL_ROBOT_SSL) {
-        k->turn_n = sslrl_world_substeps(k->w);
+        k->turn_n = sslrl__world_step_substeps(k->w);
         for (int j = 0; j < SSLRL_N_OMEGAS; j++)
             sslrl__ssl_turning(&k->p, s, e->omegas[j], k->turn_n, &k->turn_h[j], &k->turn_w[j]);
     }
@@ -318,7 +320,7 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
     }
     if (n_live > 0 && sslrl_mlp_forward_batch(k->m, k->X, n_live, k->y) != SSLRL_OK)
         return SSLRL_EINVAL;
-    const double step_cost = sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
+    const double step_cost = e->hold * sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
     for (int i = 0; i < n_live; i++)
         k->q[k->idx[i]] = step_cost + k->gamma * k->y[i];
 
@@ -346,6 +348,25 @@ int sslrl_skill_rollout(sslrl_skill *k, const sslrl_state *s, int a, sslrl_state
     return rc;
 }
 
+int sslrl_skill_transition(sslrl_skill *k, const sslrl_state *s, int a, sslrl_state *next)
+{
+    if (!k || !s || !next || a < 0 || a >= k->e.n_actions)
+        return SSLRL_EINVAL;
+    if (k->e.hold == 1) { /* the lookahead's next state is the step itself */
+        *next = k->next[a];
+        return SSLRL_OK;
+    }
+    sslrl_state from = *s;
+    sslrl__world_set_hold(k->w, 1);
+    int rc = sslrl_world_set_state(k->w, &from);
+    if (rc == SSLRL_OK)
+        rc = sslrl_experiment_step(&k->e, k->w, a);
+    if (rc == SSLRL_OK)
+        sslrl_world_get_state(k->w, next);
+    sslrl__world_set_hold(k->w, k->e.hold);
+    return rc;
+}
+
 int sslrl_skill_play(sslrl_skill *k, uint64_t seed, double epsilon, sslrl_rng *rng,
                      sslrl_step_fn on_step, void *user, sslrl_state *final, int *steps)
 {
@@ -364,7 +385,8 @@ int sslrl_skill_play(sslrl_skill *k, uint64_t seed, double epsilon, sslrl_rng *r
             a = (int)sslrl_rng_below(rng, (uint32_t)k->e.n_actions);
         if (on_step)
             on_step(user, &s, &d, a);
-        s = k->next[a];
+        if (sslrl_skill_transition(k, &s, a, &s) != SSLRL_OK)
+            break;
         n++;
     }
     *final = s;

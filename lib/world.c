@@ -36,6 +36,7 @@ struct sslrl_world {
     dGeomID walls[MAX_WALLS];
     int n_walls;
     int n_sub;
+    int n_step; /* substeps one sslrl_world_step() runs: n_sub, or a lookahead's hold */
     int last_n; /* substeps the last step ran */
     double min_gap2; /* smallest squared ball-agent distance seen (sslrl__world_reset_gap) */
     sslrl_state s;
@@ -481,6 +482,7 @@ int sslrl_world_create(const sslrl_world_params *p, sslrl_world **out)
     ode_thread();
     w->p = *p;
     w->n_sub = (int)floor(p->decision_step / p->substep + 0.5);
+    w->n_step = w->n_sub;
     w->world = dWorldCreate();
     dWorldSetGravity(w->world, 0, 0, 0);
     dWorldSetAutoDisableFlag(w->world, 0);
@@ -542,6 +544,16 @@ void sslrl_world_destroy(sslrl_world *w)
 
 const sslrl_world_params *sslrl_world_params_of(const sslrl_world *w) { return &w->p; }
 int sslrl_world_substeps(const sslrl_world *w) { return w->n_sub; }
+
+int sslrl__world_set_hold(sslrl_world *w, int hold)
+{
+    if (hold < 1 || hold * w->n_sub > SSLRL_MAX_SUBSTEPS)
+        return SSLRL_EINVAL;
+    w->n_step = hold * w->n_sub;
+    return SSLRL_OK;
+}
+
+int sslrl__world_step_substeps(const sslrl_world *w) { return w->n_step; }
 
 /* ---- state -------------------------------------------------------------------- */
 
@@ -891,7 +903,7 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
     }
 
     int k;
-    for (k = 0; k < w->n_sub && s->outcome == SSLRL_OUTCOME_NONE; k++) {
+    for (k = 0; k < w->n_step && s->outcome == SSLRL_OUTCOME_NONE; k++) {
         if (ball_xy) {
             ball_xy[2 * k] = s->ball[0];
             ball_xy[2 * k + 1] = s->ball[1];
@@ -1006,7 +1018,7 @@ int sslrl_world_step_ghost(sslrl_world *w, const sslrl_command *c, double *ball_
     if (!w || !c || !ball_xy || !n_run || !isfinite(c->theta) || !isfinite(c->v) ||
         !isfinite(c->omega))
         return SSLRL_EINVAL;
-    memset(ball_xy, 0, sizeof(double) * 2 * (size_t)w->n_sub);
+    memset(ball_xy, 0, sizeof(double) * 2 * (size_t)w->n_step);
     *n_run = 0;
     if (w->s.outcome != SSLRL_OUTCOME_NONE)
         return SSLRL_OK;

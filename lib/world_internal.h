@@ -36,6 +36,16 @@ double sslrl__touch_distance(const sslrl_world_params *p);
 void sslrl__world_reset_gap(sslrl_world *w);
 double sslrl__world_min_gap2(const sslrl_world *w);
 
+/* A lookahead that holds each action for `hold` decision steps: every
+ * sslrl_world_step() (and ghost step) of w then runs hold x the decision's
+ * substeps with the command's field-frame velocity, set at the start,
+ * kept throughout, and the robot's terminal checks at the end. hold = 1
+ * is the ordinary step. Returns SSLRL_OK or SSLRL_EINVAL (more than
+ * SSLRL_MAX_SUBSTEPS substeps). */
+int sslrl__world_set_hold(sslrl_world *w, int hold);
+/* Substeps one step of w runs now. */
+int sslrl__world_step_substeps(const sslrl_world *w);
+
 /* Substeps run by the last sslrl_world_step() (0 if it started terminal). */
 int sslrl__world_last_substeps(const sslrl_world *w);
 

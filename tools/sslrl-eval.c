@@ -24,6 +24,7 @@ static void usage(FILE *f)
             "      --scripted     evaluate the hand-written baseline instead of a net\n"
             "      --gamma G      discount of the lookahead (default: the file's)\n"
             "      --field NAME   paper | divb | diva (default: the file's field)\n"
+            "      --robot NAME   with --scripted: robot model paper | ssl (default paper)\n"
             "      --validation   use the validation seeds (for choosing hyperparameters)\n"
             "                     instead of the test seeds\n"
             "      --json         one JSON object on stdout instead of text\n"
@@ -36,12 +37,13 @@ int main(int argc, char **argv)
     long n = 500, first = 0, exp_id = 0;
     int scripted = 0, json = 0, quiet = 0, validation = 0;
     double gamma = 0;
-    const char *field_name = NULL, *csv_path = NULL;
-    enum { O_FIRST = 256, O_SCRIPTED, O_GAMMA, O_FIELD, O_JSON, O_CSV, O_VALIDATION };
+    const char *field_name = NULL, *csv_path = NULL, *robot_name = "paper";
+    enum { O_FIRST = 256, O_SCRIPTED, O_GAMMA, O_FIELD, O_JSON, O_CSV, O_VALIDATION, O_ROBOT };
     static const struct option longopts[] = {
         {"episodes", required_argument, 0, 'n'}, {"first", required_argument, 0, O_FIRST},
         {"experiment", required_argument, 0, 'e'}, {"scripted", no_argument, 0, O_SCRIPTED},
         {"gamma", required_argument, 0, O_GAMMA}, {"field", required_argument, 0, O_FIELD},
+        {"robot", required_argument, 0, O_ROBOT},
         {"json", no_argument, 0, O_JSON},         {"episodes-csv", required_argument, 0, O_CSV},
         {"validation", no_argument, 0, O_VALIDATION},
         {"quiet", no_argument, 0, 'q'},           {"help", no_argument, 0, 'h'},
@@ -55,6 +57,7 @@ int main(int argc, char **argv)
         case O_SCRIPTED: scripted = 1; break;
         case O_GAMMA: bad |= tool_double("--gamma", optarg, 1e-6, 1.0, &gamma); break;
         case O_FIELD: field_name = optarg; break;
+        case O_ROBOT: robot_name = optarg; break;
         case O_JSON: json = 1; break;
         case O_CSV: csv_path = optarg; break;
         case O_VALIDATION: validation = 1; break;
@@ -82,7 +85,12 @@ int main(int argc, char **argv)
         if (gamma == 0)
             gamma = meta.train.gamma > 0 && meta.train.gamma <= 1 ? meta.train.gamma : 0.98;
     } else {
-        sslrl_world_params_default(&meta.world, SSLRL_FIELD_PAPER);
+        sslrl_robot_model model;
+        if (sslrl_robot_model_parse(robot_name, &model) != SSLRL_OK) {
+            fprintf(stderr, "--robot: unknown robot model '%s' (paper, ssl)\n", robot_name);
+            return 2;
+        }
+        sslrl_world_params_init(&meta.world, SSLRL_FIELD_PAPER, model);
     }
     sslrl_world_params p = meta.world;
     if (field_name) {

@@ -189,7 +189,7 @@ static int train_episode(sslrl_skill *k, dataset *d, uint64_t seed, double eps, 
             a = (int)sslrl_rng_below(rng, (uint32_t)e->n_actions);
         else if (u < eps + guide)
             a = sslrl_experiment_scripted_action(e, d->p, s);
-        *s = sslrl_skill_next_states(k)[a];
+        sslrl_skill_transition(k, s, a, s);
         ++*steps;
     }
     return rc;

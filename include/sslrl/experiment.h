@@ -47,6 +47,7 @@ extern "C" {
 #define SSLRL_MAX_VARS 7
 #define SSLRL_MAX_FEATURES 12
 #define SSLRL_N_OMEGAS 9
+#define SSLRL_SSL_HOLD 3
 
 /* Episode seeds: training uses seeds below SSLRL_TEST_SEED_BASE, every
  * evaluation (sslrl-eval, the demo, the latency harness) uses
@@ -63,6 +64,10 @@ typedef struct sslrl_experiment {
     int n_vars;           /* state variables: 3 or 7 */
     int n_features;       /* net inputs: 5 or 9, 8 or 10 with velocity_inputs
                              (see sslrl_experiment_features) */
+    int hold;             /* decision steps the lookahead holds each action
+                             for (1: the paper's one-step lookahead; the SSL
+                             robot: SSLRL_SSL_HOLD, so that actions differ
+                             where an acceleration-limited robot gets to) */
     int velocity_inputs;  /* 1: the net also sees the robot's velocity and
                              turning rate (the SSL robot model, whose
                              velocity is part of the state) */
@@ -74,8 +79,9 @@ typedef struct sslrl_experiment {
  * SSLRL_OK or SSLRL_EINVAL. */
 int sslrl_experiment_get(int id, sslrl_experiment *out);
 /* The same experiment in world p: with the SSL robot model the net's
- * inputs gain the robot's velocity (velocity_inputs = 1). Returns SSLRL_OK
- * or SSLRL_EINVAL. */
+ * inputs gain the robot's velocity (velocity_inputs = 1) and the lookahead
+ * holds each action for SSLRL_SSL_HOLD steps. Returns SSLRL_OK or
+ * SSLRL_EINVAL. */
 int sslrl_experiment_for_world(int id, const sslrl_world_params *p, sslrl_experiment *out);
 
 /* The command of action index a. Returns SSLRL_OK or SSLRL_EINVAL. */

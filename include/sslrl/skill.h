@@ -78,8 +78,15 @@ const sslrl_state *sslrl_skill_next_states(const sslrl_skill *k);
 const double *sslrl_skill_q(const sslrl_skill *k);
 
 /* The reference path: the next state of action a from s by a plain
- * per-action experiment step. Returns SSLRL_OK or SSLRL_EINVAL. */
+ * per-action experiment step, held for the experiment's `hold` steps as
+ * the lookahead holds it. Returns SSLRL_OK or SSLRL_EINVAL. */
 int sslrl_skill_rollout(sslrl_skill *k, const sslrl_state *s, int a, sslrl_state *next);
+
+/* What really follows action a in state s: one decision step (and a kick's
+ * outcome). Call it right after sslrl_skill_decide(k, s): with hold = 1 it
+ * is the lookahead's own next state, otherwise one more rollout. in and
+ * out may be the same. Returns SSLRL_OK or SSLRL_EINVAL. */
+int sslrl_skill_transition(sslrl_skill *k, const sslrl_state *s, int a, sslrl_state *next);
 
 /* Called by sslrl_skill_play() after each decision from state s, with the
  * decision and the action actually taken (differs under exploration). */
