@@ -1,7 +1,11 @@
 # sslrl - one Makefile for the library, the server, the tools and the tests.
 #
 #   make            build libsslrl.a, libsslrl.so, sslrl-server and the tools
-#   make test       unit + server tests, then the same tests under ASan + UBSan
+#   make test       unit + server tests, the install check, then the same tests
+#                   under ASan + UBSan
+#   make install    PREFIX=/usr/local DESTDIR= : headers, libsslrl.a, libsslrl.so
+#                   (soname libsslrl.so.$(SOVERSION)), sslrl.pc, the server and the
+#                   tools, the shipped weights and the .lcm files (share/sslrl/)
 #   make demo       the main job: sslrl-server on the shipped weights against a
 #                   simulated DMM (in a private network namespace)
 #   make deps       install the Debian packages the build needs (as root)
@@ -10,7 +14,23 @@
 
 DEBIAN_PACKAGES := build-essential pkg-config libode-dev liblcm-dev liblcm-bin \
                    libglib2.0-dev libeigen3-dev libcmocka-dev iproute2 util-linux \
-                   python3 python3-matplotlib
+                   python3 python3-matplotlib python3-venv
+
+# The library's version; the soname changes with SOVERSION only.
+VERSION   := 0.1.0
+SOVERSION := 0
+PREFIX    ?= /usr/local
+DESTDIR   ?=
+BINDIR    ?= $(PREFIX)/bin
+LIBDIR    ?= $(PREFIX)/lib
+INCLUDEDIR?= $(PREFIX)/include
+DATADIR   ?= $(PREFIX)/share/sslrl
+
+# The Python packages the tests need (tests/requirements.txt) live in a
+# virtual environment of Debian's python3, never in the system.
+PYTHON  ?= /usr/bin/python3
+VENV    := build/venv
+VENV_STAMP := $(VENV)/.installed
 
 CC      ?= cc
 CXX     ?= c++
@@ -22,6 +42,8 @@ CPPFLAGS_ALL = -Iinclude -Ibuild/lcmgen $(shell pkg-config --cflags $(PKGS) 2>/d
 CFLAGS_ALL   = -std=c11 -D_GNU_SOURCE $(OPT) -g $(WARN) -fPIC -ffp-contract=off
 CXXFLAGS_ALL = -std=c++14 $(OPT) -g $(WARN) -fPIC -ffp-contract=off -DEIGEN_NO_DEBUG
 LDLIBS_ALL   = $(shell pkg-config --libs $(PKGS) 2>/dev/null) -lstdc++ -lpthread -lm
+# The library itself needs ODE only (LCM is the server's and the tools').
+LIB_LDLIBS   = $(shell pkg-config --libs ode 2>/dev/null) -lstdc++ -lpthread -lm
 LCMGEN  ?= /usr/bin/lcm-gen
 SAN          := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all
 
@@ -48,7 +70,8 @@ TESTSUP_OBJ := $(TESTSUP_C:%.c=$(B)/%.o)
 TOOLSUP_OBJ := $(TOOLSUP_C:%.c=$(B)/%.o)
 SERVER   := $(if $(SRV_C),$(B)/bin/sslrl-server)
 
-.PHONY: all lib tools server test test-plain test-asan demo deps clean bench
+.PHONY: all lib tools server test test-plain test-asan test-install demo deps clean bench \
+        venv install
 .DEFAULT_GOAL := all
 
 all: deps-check
@@ -95,8 +118,19 @@ $(B)/libsslrl.a: $(LIB_OBJ)
 	@rm -f $@
 	ar rcs $@ $^
 
-$(B)/libsslrl.so: $(LIB_OBJ)
-	$(CXX) -shared -o $@ $^ $(EXTRA) $(LDLIBS_ALL)
+# Only the names the public headers declare are exported (a version script
+# made from include/sslrl/*.h); internal sslrl__* helpers, the Eigen shim
+# and Eigen's own template code stay local.
+$(B)/sslrl.map: $(wildcard include/sslrl/*.h)
+	@mkdir -p $(dir $@)
+	@{ echo 'SSLRL_$(SOVERSION) {'; echo '  global:'; \
+	   grep -oh 'sslrl_[a-z0-9_]*[[:space:]]*(' include/sslrl/*.h | sed 's/[[:space:]]*($$//' | \
+	     grep -v '^sslrl__' | sort -u | sed 's/.*/    &;/'; \
+	   echo '  local:'; echo '    *;'; echo '};'; } >$@
+
+$(B)/libsslrl.so: $(LIB_OBJ) $(B)/sslrl.map
+	$(CXX) -shared -Wl,-soname,libsslrl.so.$(SOVERSION) -Wl,--version-script=$(B)/sslrl.map \
+	  -o $@ $(LIB_OBJ) $(EXTRA) $(LIB_LDLIBS)
 
 $(B)/liblcmtypes.a: $(LCM_OBJ)
 	@rm -f $@
@@ -117,14 +151,33 @@ $(B)/tests/%: $(B)/tests/%.o $(TESTSUP_OBJ) $(TOOLSUP_OBJ) $(B)/libsslrl.a $(B)/
 # ---- tests -------------------------------------------------------------------
 # The tests run inside a private network namespace (tests/netns-run) so that
 # LCM multicast on loopback never touches the host's network.
-test: all
-	@python3 -c 'import lcm' 2>/dev/null || python3 -m pip install --quiet lcm >/dev/null 2>&1 || \
-	  echo "sslrl: could not install the lcm package from PyPI; the Python DMM test will skip"
+test: all venv
 	@$(MAKE) --no-print-directory test-plain
+	@$(MAKE) --no-print-directory test-install
 	@$(MAKE) --no-print-directory test-asan
 
 test-plain:
 	@tests/run-all build
+
+# make install into a temporary prefix, then a C and a C++ program built
+# against it with pkg-config alone.
+test-install:
+	@tests/install-check
+
+# ---- Python for the tests -----------------------------------------------------
+# A virtual environment of $(PYTHON) under build/; the import is checked from
+# outside the repository, whose lcm/ folder would otherwise pass for the
+# package.
+venv: deps-check $(VENV_STAMP)
+$(VENV_STAMP): tests/requirements.txt
+	@rm -rf $(VENV)
+	@$(PYTHON) -m venv $(VENV)
+	@$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check -r tests/requirements.txt \
+	  || { echo "sslrl: pip could not install tests/requirements.txt into $(VENV)" >&2; exit 1; }
+	@cd / && $(CURDIR)/$(VENV)/bin/python -c 'import lcm, sys; assert lcm.__file__ and \
+	  lcm.__file__.startswith(sys.prefix), lcm.__file__; lcm.LCM' \
+	  || { echo "sslrl: $(VENV) has no working lcm module" >&2; exit 1; }
+	@touch $@
 
 test-asan:
 	@$(MAKE) --no-print-directory lcmgen
@@ -139,7 +192,25 @@ demo: all
 bench: all
 	@tools/bench build
 
+# ---- install --------------------------------------------------------------------
+install: all
+	install -d $(DESTDIR)$(INCLUDEDIR)/sslrl $(DESTDIR)$(LIBDIR)/pkgconfig $(DESTDIR)$(BINDIR) \
+	  $(DESTDIR)$(DATADIR)/weights $(DESTDIR)$(DATADIR)/lcm
+	install -m 0644 include/sslrl/*.h $(DESTDIR)$(INCLUDEDIR)/sslrl/
+	install -m 0644 build/libsslrl.a $(DESTDIR)$(LIBDIR)/
+	install -m 0755 build/libsslrl.so $(DESTDIR)$(LIBDIR)/libsslrl.so.$(VERSION)
+	ln -sf libsslrl.so.$(VERSION) $(DESTDIR)$(LIBDIR)/libsslrl.so.$(SOVERSION)
+	ln -sf libsslrl.so.$(SOVERSION) $(DESTDIR)$(LIBDIR)/libsslrl.so
+	sed -e 's|@PREFIX@|$(PREFIX)|' -e 's|@LIBDIR@|$(LIBDIR)|' -e 's|@INCLUDEDIR@|$(INCLUDEDIR)|' \
+	  -e 's|@VERSION@|$(VERSION)|' lib/sslrl.pc.in >$(DESTDIR)$(LIBDIR)/pkgconfig/sslrl.pc
+	install -m 0755 $(SERVER) $(TOOLS) $(DESTDIR)$(BINDIR)/
+	install -m 0644 $(wildcard weights/*.sslrlw weights/MANIFEST.md) $(DESTDIR)$(DATADIR)/weights/
+	install -m 0644 $(LCM_DEFS) $(DESTDIR)$(DATADIR)/lcm/
+
 clean:
 	rm -rf build build-deps.log
+
+# Keep the objects (they are intermediate files of the link rules).
+.PRECIOUS: $(B)/%.o
 
 -include $(shell find build -name '*.d' 2>/dev/null)

@@ -5,11 +5,13 @@ A team's decision-making module (its "AI process") sends the world state to
 sslrl-server and gets back the robot command of the learned shooting skill.
 This example sends one made-up state and prints the command.
 
-Needs the `lcm` package from PyPI (python3 -m pip install lcm) and the
-Python bindings of the repository's message types:
+Needs the `lcm` package from PyPI and the Python bindings of the
+repository's message types. `make venv` puts the package into a virtual
+environment, build/venv (a Debian system refuses a plain `pip install`):
 
+    make venv
     lcm-gen -p --ppath build/python lcm/*.lcm
-    PYTHONPATH=build/python python3 examples/dmm_example.py
+    PYTHONPATH=build/python build/venv/bin/python examples/dmm_example.py
 
 with sslrl-server running (docs/SERVER.md).
 """

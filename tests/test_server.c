@@ -1053,29 +1053,22 @@ static void test_python_dmm_example(void **state)
     fixture *f = *state;
     if (access("examples/dmm_example.py", R_OK) != 0 || access("lcm/skill_request_t.lcm", R_OK))
         fail_msg("run the tests from the repository root (examples/, lcm/ not found)");
-    if (system("python3 --version >/dev/null 2>&1") != 0) {
-        print_message("SKIPPED: python3 is not installed\n");
-        skip();
-    }
-    if (system("python3 -c 'import lcm' >/dev/null 2>&1") != 0) {
-        int rc = system("python3 -m pip install --quiet --disable-pip-version-check --timeout 10 "
-                        "--retries 0 lcm >/dev/null 2>&1");
-        if (rc != 0 || system("python3 -c 'import lcm' >/dev/null 2>&1") != 0) {
-            print_message("SKIPPED: the Python package 'lcm' is not installed and PyPI is not "
-                          "reachable from here (the tests run in a private network namespace); "
-                          "install it with: python3 -m pip install lcm\n");
-            skip();
-        }
-    }
+    /* The virtual environment `make venv` makes (tests/requirements.txt);
+     * never the system's python3, whose `import lcm` could find anything. */
+    const char *py = getenv("SSLRL_PYTHON");
+    if (!py || !*py)
+        py = "build/venv/bin/python";
+    if (access(py, X_OK) != 0)
+        fail_msg("%s is missing: `make venv` (or make test) makes it", py);
     write_all_weights(f, 800);
     start_server(f, NULL);
     char cmd[1024], out[256];
     snprintf(out, sizeof out, "%s/python.out", f->dir);
     snprintf(cmd, sizeof cmd,
              "mkdir -p %s/py && lcm-gen -p --ppath %s/py lcm/*.lcm >/dev/null && "
-             "PYTHONPATH=%s/py python3 examples/dmm_example.py --request-url '%s' "
+             "PYTHONPATH=%s/py %s examples/dmm_example.py --request-url '%s' "
              "--reply-url '%s' --skill 3 --robot 5 >%s 2>&1",
-             f->dir, f->dir, f->dir, f->rq_url, f->rp_url, out);
+             f->dir, f->dir, f->dir, py, f->rq_url, f->rp_url, out);
     int rc = system(cmd);
     char text[4096] = "";
     FILE *fp = fopen(out, "r");

@@ -1,0 +1,46 @@
+/* A team's C program using the installed library: load a shipped weights
+ * file, decide one state, print the command. Built by tests/install-check
+ * with `pkg-config --cflags --libs sslrl` alone. */
+#include <stdio.h>
+
+#include <sslrl/error.h>
+#include <sslrl/skill.h>
+#include <sslrl/weights.h>
+
+int main(int argc, char **argv)
+{
+    if (argc != 2) {
+        fprintf(stderr, "usage: consumer WEIGHTS\n");
+        return 2;
+    }
+    sslrl_mlp *net;
+    sslrl_weights_meta meta;
+    char err[256];
+    if (sslrl_weights_load(argv[1], 0, 1, &net, &meta, err, sizeof err) != SSLRL_OK) {
+        fprintf(stderr, "%s\n", err);
+        return 1;
+    }
+    sslrl_experiment e;
+    sslrl_skill *skill;
+    int rc = sslrl_experiment_get(meta.experiment, &e);
+    if (rc == SSLRL_OK)
+        rc = sslrl_skill_create(&e, &meta.world, net, meta.train.gamma, &skill);
+    sslrl_mlp_destroy(net);
+    if (rc != SSLRL_OK) {
+        fprintf(stderr, "%s\n", sslrl_strerror(rc));
+        return 1;
+    }
+    sslrl_state s;
+    sslrl_decision d;
+    rc = sslrl_experiment_start(&e, &meta.world, SSLRL_TEST_SEED_BASE, &s);
+    if (rc == SSLRL_OK)
+        rc = sslrl_skill_decide(skill, &s, &d);
+    sslrl_skill_destroy(skill);
+    if (rc != SSLRL_OK) {
+        fprintf(stderr, "%s\n", sslrl_strerror(rc));
+        return 1;
+    }
+    printf("experiment %d: action %d, v %.2f m/s, omega %.3f rad/s, kick %d, cost-to-go %.3f\n",
+           e.id, d.action, d.command.v, d.command.omega, d.command.kick, d.value);
+    return 0;
+}
