@@ -320,6 +320,41 @@ int sslrl_world_ball_at_kicker(const sslrl_world_params *p, const double robot[3
     return fx > 0 && fabs(fy) <= p->kicker_half_width && dx * dx + dy * dy <= reach * reach;
 }
 
+double sslrl_world_kick_speed(const sslrl_world_params *p)
+{
+    if (p->robot_model == SSLRL_ROBOT_SSL)
+        return p->kick_speed;
+    double v = p->kick_force * p->kick_duration / p->ball_mass;
+    return v < p->ball_max_speed ? v : p->ball_max_speed;
+}
+
+/* The ball's terminal rules, the keeper's touch aside (a contact, known
+ * only inside a step). */
+static sslrl_outcome ball_rule(const sslrl_field *f, const sslrl_state *s)
+{
+    const double *b = s->ball;
+    if (b[0] > f->length / 2)
+        return fabs(b[1]) < f->goal_width / 2 ? SSLRL_OUTCOME_GOAL : SSLRL_OUTCOME_WIDE;
+    if (b[0] < -f->length / 2 || fabs(b[1]) > f->width / 2)
+        return SSLRL_OUTCOME_OUT;
+    if (s->kicked && b[2] == 0 && b[3] == 0)
+        return SSLRL_OUTCOME_SHORT;
+    return SSLRL_OUTCOME_NONE;
+}
+
+/* The agent's terminal rules and the episode's time limit. */
+static sslrl_outcome robot_rule(const sslrl_world_params *p, const sslrl_state *s)
+{
+    const sslrl_field *f = &p->field;
+    if (fabs(s->robot[0]) > f->length / 2 || fabs(s->robot[1]) > f->width / 2)
+        return SSLRL_OUTCOME_ROBOT_OUT;
+    if (sslrl_field_in_defense(f, s->robot[0], s->robot[1]))
+        return SSLRL_OUTCOME_DEFENSE;
+    if (s->time >= p->episode_limit - 1e-9)
+        return SSLRL_OUTCOME_TIMEOUT;
+    return SSLRL_OUTCOME_NONE;
+}
+
 double sslrl_world_front_distance(const sslrl_world_params *p)
 {
     return (p->robot_model == SSLRL_ROBOT_SSL ? p->kicker_distance : p->robot_radius) + p->ball_radius;
@@ -433,15 +468,8 @@ void sslrl__finish_robot(const sslrl_world_params *p, sslrl_state *s, const sslr
 
 void sslrl__robot_checks(const sslrl_world_params *p, sslrl_state *s)
 {
-    if (s->outcome != SSLRL_OUTCOME_NONE)
-        return;
-    const sslrl_field *f = &p->field;
-    if (fabs(s->robot[0]) > f->length / 2 || fabs(s->robot[1]) > f->width / 2)
-        s->outcome = SSLRL_OUTCOME_ROBOT_OUT;
-    else if (sslrl_field_in_defense(f, s->robot[0], s->robot[1]))
-        s->outcome = SSLRL_OUTCOME_DEFENSE;
-    else if (s->time >= p->episode_limit - 1e-9)
-        s->outcome = SSLRL_OUTCOME_TIMEOUT;
+    if (s->outcome == SSLRL_OUTCOME_NONE)
+        s->outcome = robot_rule(p, s);
 }
 
 const char *sslrl_outcome_name(sslrl_outcome o)
@@ -565,19 +593,65 @@ static int finite_n(const double *v, int n)
     return 1;
 }
 
+/* Every number finite and every code in range. */
+static int state_ok(const sslrl_state *s)
+{
+    return s && finite_n(s->ball, 4) && finite_n(s->robot, 3) && finite_n(s->robot_vel, 3) &&
+           finite_n(s->ball_roll, 2) && finite_n(s->keeper, 4) && finite_n(s->keeper_home, 2) && isfinite(s->time) &&
+           isfinite(s->touch_time) && s->keeper_mode >= SSLRL_KEEPER_NONE &&
+           s->keeper_mode <= SSLRL_KEEPER_SMARTER && s->outcome >= 0 &&
+           s->outcome < SSLRL_OUTCOME_COUNT;
+}
+
 int sslrl_world_set_state(sslrl_world *w, const sslrl_state *s)
 {
-    if (!w || !s || !finite_n(s->ball, 4) || !finite_n(s->robot, 3) || !finite_n(s->robot_vel, 3) ||
-        !finite_n(s->ball_roll, 2) ||
-        !finite_n(s->keeper, 4) || !finite_n(s->keeper_home, 2) || !isfinite(s->time) ||
-        !isfinite(s->touch_time) || s->keeper_mode < SSLRL_KEEPER_NONE ||
-        s->keeper_mode > SSLRL_KEEPER_SMARTER || s->outcome < 0 || s->outcome >= SSLRL_OUTCOME_COUNT)
+    if (!w || !state_ok(s))
         return SSLRL_EINVAL;
     w->s = *s;
     return SSLRL_OK;
 }
 
 void sslrl_world_get_state(const sslrl_world *w, sslrl_state *s) { *s = w->s; }
+
+/* Inside the boundary walls (on them counts as inside). */
+static int in_walls(const sslrl_field *f, double x, double y)
+{
+    return fabs(x) <= f->length / 2 + f->boundary && fabs(y) <= f->width / 2 + f->boundary;
+}
+
+int sslrl_state_check(const sslrl_world_params *p, const sslrl_state *s, sslrl_outcome *outcome)
+{
+    if (!p || !outcome || !state_ok(s) || s->time < 0 ||
+        (s->touch_time >= 0 && s->touch_time > s->time))
+        return SSLRL_EINVAL;
+    const sslrl_field *f = &p->field;
+    if (s->keeper_mode != SSLRL_KEEPER_NONE &&
+        (!in_walls(f, s->keeper[0], s->keeper[1]) ||
+         !in_walls(f, s->keeper_home[0], s->keeper_home[1])))
+        return SSLRL_EINVAL;
+    sslrl_outcome o = ball_rule(f, s);
+    *outcome = o != SSLRL_OUTCOME_NONE ? o : robot_rule(p, s);
+    return SSLRL_OK;
+}
+
+void sslrl_state_mirror(const sslrl_state *in, sslrl_state *out)
+{
+    sslrl_state s = *in;
+    for (int i = 0; i < 4; i++) {
+        s.ball[i] = -s.ball[i];
+        s.keeper[i] = -s.keeper[i];
+    }
+    s.robot[0] = -s.robot[0];
+    s.robot[1] = -s.robot[1];
+    s.robot[2] = sslrl_wrap_angle(s.robot[2] + M_PI);
+    s.robot_vel[0] = -s.robot_vel[0];
+    s.robot_vel[1] = -s.robot_vel[1];
+    s.keeper_home[0] = -s.keeper_home[0];
+    s.keeper_home[1] = -s.keeper_home[1];
+    s.ball_roll[0] = -s.ball_roll[0];
+    s.ball_roll[1] = -s.ball_roll[1];
+    *out = s;
+}
 
 /* ---- the keeper ------------------------------------------------------------------ */
 
@@ -709,16 +783,9 @@ static void place_kinematic(dBodyID b, double x, double y, double z, double vx, 
 /* Ball terminal checks after a substep. */
 static void ball_checks(const sslrl_world_params *p, sslrl_state *s, int hit_keeper)
 {
-    const sslrl_field *f = &p->field;
-    const double *b = s->ball;
-    if (hit_keeper)
-        s->outcome = SSLRL_OUTCOME_KEEPER;
-    else if (b[0] > f->length / 2)
-        s->outcome = fabs(b[1]) < f->goal_width / 2 ? SSLRL_OUTCOME_GOAL : SSLRL_OUTCOME_WIDE;
-    else if (b[0] < -f->length / 2 || fabs(b[1]) > f->width / 2)
-        s->outcome = SSLRL_OUTCOME_OUT;
-    else if (s->kicked && b[2] == 0 && b[3] == 0)
-        s->outcome = SSLRL_OUTCOME_SHORT;
+    sslrl_outcome o = hit_keeper ? SSLRL_OUTCOME_KEEPER : ball_rule(&p->field, s);
+    if (o != SSLRL_OUTCOME_NONE)
+        s->outcome = o;
 }
 
 /* The SSL robot's contact with the ball. The body is a cylinder of

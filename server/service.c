@@ -22,12 +22,6 @@ const char *srv_status_name(int status)
     return status >= 0 && status < SRV_N_STATUS ? names[status] : "unknown";
 }
 
-double srv_kick_speed(const sslrl_world_params *p)
-{
-    double v = p->kick_force * p->kick_duration / p->ball_mass;
-    return v < p->ball_max_speed ? v : p->ball_max_speed;
-}
-
 /* ---- weights -------------------------------------------------------------- */
 
 struct srv_skillset {
@@ -151,10 +145,10 @@ static int load_one(srv_skillset *set, const char *path, const sslrl_field *fiel
                     char *err, size_t errlen)
 {
     char why[512] = "";
-    sslrl_mlp *m = NULL;
+    sslrl_skill *first = NULL;
     sslrl_weights_meta meta;
     int expect = experiment_of_name(path);
-    int rc = sslrl_weights_load(path, expect, 1, &m, &meta, why, sizeof why);
+    int rc = sslrl_skill_load(path, expect, &first, &meta, why, sizeof why);
     if (rc != SSLRL_OK) {
         if (why[0])
             set_err(err, errlen, "%s", why);
@@ -163,35 +157,26 @@ static int load_one(srv_skillset *set, const char *path, const sslrl_field *fiel
         return rc;
     }
     int e = meta.experiment;
-    sslrl_experiment ex;
+    const sslrl_experiment *ex = sslrl_skill_experiment(first);
+    const sslrl_mlp *m = sslrl_skill_mlp(first);
     char a[96], b[96];
-    if (sslrl_experiment_for_world(e, &meta.world, &ex) != SSLRL_OK) {
-        set_err(err, errlen, "%s: experiment %d is not one of 1..6", path, e);
-        rc = SSLRL_EFORMAT;
-    } else if (set->have[e]) {
+    if (set->have[e]) {
         set_err(err, errlen, "%s: a second weights file for experiment %d", path, e);
         rc = SSLRL_EMISMATCH;
     } else if (!same_field(&meta.world.field, field)) {
         set_err(err, errlen, "%s: trained on %s, but the server runs on %s (use --field)", path,
                 field_name(&meta.world.field, a, sizeof a), field_name(field, b, sizeof b));
         rc = SSLRL_EMISMATCH;
-    } else if (sslrl_world_params_check(&meta.world) != SSLRL_OK) {
-        set_err(err, errlen, "%s: impossible world parameters", path);
-        rc = SSLRL_EFORMAT;
-    } else if (sslrl_mlp_size(m, 0) != ex.n_features) {
-        set_err(err, errlen, "%s: the net has %d inputs, experiment %d needs %d", path,
-                sslrl_mlp_size(m, 0), e, ex.n_features);
-        rc = SSLRL_EMISMATCH;
-    } else if (!(meta.train.gamma > 0 && meta.train.gamma <= 1)) {
-        set_err(err, errlen, "%s: discount gamma %g is not in (0, 1]", path, meta.train.gamma);
-        rc = SSLRL_EFORMAT;
     }
     if (rc == SSLRL_OK) {
         set->skills[e] = calloc((size_t)set->n_workers, sizeof *set->skills[e]);
         if (!set->skills[e])
             rc = SSLRL_ENOMEM;
-        for (int w = 0; rc == SSLRL_OK && w < set->n_workers; w++) {
-            rc = sslrl_skill_create(&ex, &meta.world, m, meta.train.gamma, &set->skills[e][w]);
+        else
+            set->skills[e][0] = first;
+        /* One handle per worker: the others are copies of the first. */
+        for (int w = 1; rc == SSLRL_OK && w < set->n_workers; w++) {
+            rc = sslrl_skill_create(ex, &meta.world, m, meta.train.gamma, &set->skills[e][w]);
             if (rc != SSLRL_OK)
                 set_err(err, errlen, "%s: cannot build the skill: %s", path, sslrl_strerror(rc));
         }
@@ -201,7 +186,7 @@ static int load_one(srv_skillset *set, const char *path, const sslrl_field *fiel
             set->count++;
             if (log) {
                 fprintf(log, "sslrl-server: skill %d <- %s (%d actions, net", e, path,
-                        ex.n_actions);
+                        ex->n_actions);
                 for (int l = 0; l < sslrl_mlp_n_layers(m); l++)
                     fprintf(log, "%c%d", l ? '-' : ' ', sslrl_mlp_size(m, l));
                 fprintf(log, ", gamma %g, %d training episodes)\n", meta.train.gamma,
@@ -209,7 +194,8 @@ static int load_one(srv_skillset *set, const char *path, const sslrl_field *fiel
             }
         }
     }
-    sslrl_mlp_destroy(m);
+    if (rc != SSLRL_OK && !(set->skills[e] && set->skills[e][0] == first))
+        sslrl_skill_destroy(first);
     return rc;
 }
 
@@ -296,18 +282,6 @@ static int finite_all(const double *v, int n)
     return 1;
 }
 
-/* Inside the field of play (on the lines counts as inside). */
-static int in_play(const sslrl_field *f, double x, double y)
-{
-    return fabs(x) <= f->length / 2 && fabs(y) <= f->width / 2;
-}
-
-/* Inside the boundary walls. */
-static int in_walls(const sslrl_field *f, double x, double y)
-{
-    return fabs(x) <= f->length / 2 + f->boundary && fabs(y) <= f->width / 2 + f->boundary;
-}
-
 int srv_request_to_job(const sslrl_skill_request_t *rq, const srv_skillset *set,
                        int max_robots, srv_job *job)
 {
@@ -318,7 +292,6 @@ int srv_request_to_job(const sslrl_skill_request_t *rq, const srv_skillset *set,
     if (!p || !k)
         return SRV_UNKNOWN_SKILL;
     const sslrl_experiment *e = sslrl_skill_experiment(k);
-    const sslrl_field *f = &p->field;
     int keeper = e->keeper_mode != SSLRL_KEEPER_NONE;
 
     if (rq->attack_sign != 1 && rq->attack_sign != -1)
@@ -344,46 +317,42 @@ int srv_request_to_job(const sslrl_skill_request_t *rq, const srv_skillset *set,
     if (rq->skill_time < 0 || (rq->touch_time >= 0 && rq->touch_time > rq->skill_time))
         return SRV_BAD_REQUEST;
 
-    /* The state in the library frame. Rotating by 180 degrees negates
-     * positions and velocities exactly; a +1 request is copied untouched. */
+    /* The state as the DMM sees it, then in the library frame (attacking
+     * +x): a -1 request is turned by 180 degrees, a +1 request is copied
+     * untouched. */
     sslrl_state *s = &job->state;
     memset(s, 0, sizeof *s);
-    const double g = rq->attack_sign;
-    s->ball[0] = g * ball[0];
-    s->ball[1] = g * ball[1];
-    s->ball[2] = g * ball[2];
-    s->ball[3] = g * ball[3];
+    memcpy(s->ball, ball, sizeof s->ball);
+    memcpy(s->robot, robot, sizeof s->robot);
+    memcpy(s->robot_vel, robot + 3, sizeof s->robot_vel);
     s->ball_roll[0] = s->ball[2]; /* vision cannot see spin: a rolling ball */
     s->ball_roll[1] = s->ball[3];
-    s->robot[0] = g * robot[0];
-    s->robot[1] = g * robot[1];
-    s->robot[2] = g > 0 ? robot[2] : sslrl_wrap_angle(robot[2] + M_PI);
-    s->robot_vel[0] = g * robot[3];
-    s->robot_vel[1] = g * robot[4];
-    s->robot_vel[2] = robot[5];
     if (keeper) {
-        for (int i = 0; i < 4; i++)
-            s->keeper[i] = g * kp[i];
-        s->keeper_home[0] = g * (use_home ? home[0] : kp[0]);
-        s->keeper_home[1] = g * (use_home ? home[1] : kp[1]);
+        memcpy(s->keeper, kp, sizeof s->keeper);
+        memcpy(s->keeper_home, use_home ? home : kp, sizeof s->keeper_home);
     }
     s->time = rq->skill_time;
     s->touch_time = rq->touch_time >= 0 ? rq->touch_time : -1.0;
     s->keeper_mode = e->keeper_mode;
     s->kicked = 0;
     s->outcome = SSLRL_OUTCOME_NONE;
+    if (rq->attack_sign < 0)
+        sslrl_state_mirror(s, s);
 
-    /* Positions: the skill acts only while ball and robot are in play (the
-     * library ends an episode as soon as either leaves it); the keeper may
-     * stand behind its goal line, but not beyond the walls. */
-    if (!in_play(f, s->ball[0], s->ball[1]) || !in_play(f, s->robot[0], s->robot[1]) ||
-        (keeper && (!in_walls(f, s->keeper[0], s->keeper[1]) ||
-                    !in_walls(f, s->keeper_home[0], s->keeper_home[1]))))
+    /* The library's rules: the skill acts only while ball and robot are in
+     * play, with the keeper (which may stand behind its goal line) inside
+     * the walls; in the defense area or at the time limit it is over. */
+    sslrl_outcome o;
+    if (sslrl_state_check(p, s, &o) != SSLRL_OK)
         return SRV_OFF_FIELD;
-    /* The library's other terminal conditions of a live state. */
-    if (sslrl_field_in_defense(f, s->robot[0], s->robot[1]) ||
-        s->time >= p->episode_limit - 1e-9)
-        return SRV_TERMINAL;
+    switch (o) {
+    case SSLRL_OUTCOME_NONE: break;
+    case SSLRL_OUTCOME_GOAL:
+    case SSLRL_OUTCOME_WIDE:
+    case SSLRL_OUTCOME_OUT:
+    case SSLRL_OUTCOME_ROBOT_OUT: return SRV_OFF_FIELD;
+    default: return SRV_TERMINAL;
+    }
 
     job->seq = rq->seq;
     job->timestamp_us = rq->timestamp_us;
@@ -414,7 +383,7 @@ void srv_reply_set_decision(sslrl_skill_reply_t *rp, const sslrl_decision *d,
     rp->vy = d->command.v * sin(d->command.theta);
     rp->omega = d->command.omega;
     rp->kick = d->command.kick ? 1 : 0;
-    rp->kick_speed = d->command.kick ? srv_kick_speed(p) : 0.0;
+    rp->kick_speed = d->command.kick ? sslrl_world_kick_speed(p) : 0.0;
     rp->action = d->action;
     rp->value = d->value;
 }

@@ -95,11 +95,8 @@ int srv_request_to_job(const sslrl_skill_request_t *rq, const srv_skillset *set,
 void srv_reply_init(sslrl_skill_reply_t *rp, int64_t seq, int64_t timestamp_us,
                     int32_t robot_id, int8_t skill, int status);
 /* Puts the decision's command into the reply (robot frame), with the kick
- * speed of params p. */
+ * speed of params p (sslrl_world_kick_speed). */
 void srv_reply_set_decision(sslrl_skill_reply_t *rp, const sslrl_decision *d,
                             const sslrl_world_params *p);
-
-/* The speed a kick gives the ball under p: min(F * t / m, max speed). */
-double srv_kick_speed(const sslrl_world_params *p);
 
 #endif

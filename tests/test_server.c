@@ -132,18 +132,10 @@ static void load_local(fixture *f, int e)
 {
     char path[256], err[256] = "";
     weights_path(f, e, path, sizeof path);
-    sslrl_mlp *m = NULL;
-    sslrl_weights_meta meta;
-    int rc = sslrl_weights_load(path, e, 1, &m, &meta, err, sizeof err);
-    if (rc != SSLRL_OK)
-        fail_msg("%s", err);
-    sslrl_experiment ex;
-    sslrl_experiment_get(e, &ex);
     sslrl_skill_destroy(f->local[e]);
     f->local[e] = NULL;
-    assert_int_equal(sslrl_skill_create(&ex, &meta.world, m, meta.train.gamma, &f->local[e]),
-                     SSLRL_OK);
-    sslrl_mlp_destroy(m);
+    if (sslrl_skill_load(path, e, &f->local[e], NULL, err, sizeof err) != SSLRL_OK)
+        fail_msg("%s", err);
 }
 
 static void on_reply(const lcm_recv_buf_t *rb, const char *ch, void *user)
@@ -1136,10 +1128,10 @@ static void test_status_names_and_counters(void **state)
     assert_int_equal(m.replies_by_status[SRV_OK], 1);
     assert_int_equal(m.n_status, SRV_N_STATUS);
     assert_true(m.latency_max_us == 30000);
-    assert_true(srv_kick_speed(&(sslrl_world_params){.kick_force = 50, .kick_duration = 0.005,
+    assert_true(sslrl_world_kick_speed(&(sslrl_world_params){.kick_force = 50, .kick_duration = 0.005,
                                                      .ball_mass = 0.046, .ball_max_speed = 6.5}) ==
                 50 * 0.005 / 0.046);
-    assert_true(srv_kick_speed(&(sslrl_world_params){.kick_force = 500, .kick_duration = 0.005,
+    assert_true(sslrl_world_kick_speed(&(sslrl_world_params){.kick_force = 500, .kick_duration = 0.005,
                                                      .ball_mass = 0.046, .ball_max_speed = 6.5}) ==
                 6.5);
     for (double a = -20; a < 20; a += 0.37) {

@@ -104,35 +104,34 @@ int main(int argc, char **argv)
             continue;
         sslrl_experiment e;
         sslrl_experiment_for_world(id, &p, &e);
-        sslrl_mlp *net = NULL;
+        sslrl_skill *k = NULL;
         int rc;
-        if (wdir) {
+        if (wdir) { /* the file's world and gamma */
             char path[4096], err[512];
             snprintf(path, sizeof path, "%s/exp%d.sslrlw", wdir, id);
-            sslrl_weights_meta meta;
-            rc = sslrl_weights_load(path, id, 1, &net, &meta, err, sizeof err);
-            if (rc != SSLRL_OK) {
+            if ((rc = sslrl_skill_load(path, id, &k, NULL, err, sizeof err)) != SSLRL_OK) {
                 fprintf(stderr, "sslrl-bench: %s\n", err);
                 return 1;
             }
-        } else {
+        } else { /* an untrained net of the shipped shape */
+            sslrl_mlp *net = NULL;
             int sizes[4] = {e.n_features, 32, 32, 1};
             rc = sslrl_mlp_create(4, sizes, 1, 1, &net);
+            if (rc == SSLRL_OK)
+                rc = sslrl_skill_create(&e, &p, net, 0.98, &k);
+            sslrl_mlp_destroy(net);
         }
-        sslrl_skill *k = NULL;
-        if (rc == SSLRL_OK)
-            rc = sslrl_skill_create(&e, &p, net, 0.98, &k);
-        sslrl_mlp_destroy(net);
         if (rc != SSLRL_OK) {
             fprintf(stderr, "sslrl-bench: %s\n", sslrl_strerror(rc));
             return 1;
         }
+        const sslrl_world_params *kp = sslrl_world_params_of(sslrl_skill_world(k));
         for (int g = 0; g < 3; g++) {
             sslrl_rng r;
             sslrl_rng_seed(&r, (uint64_t)(id * 10 + g));
             long rollouts = 0;
             for (long i = 0; i < n; i++) {
-                sslrl_state s = place(&e, &p, &r, regimes[g].lo, regimes[g].hi);
+                sslrl_state s = place(sslrl_skill_experiment(k), kp, &r, regimes[g].lo, regimes[g].hi);
                 sslrl_decision d;
                 double t0 = tool_now();
                 sslrl_skill_decide(k, &s, &d);

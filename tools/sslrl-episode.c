@@ -59,23 +59,14 @@ int main(int argc, char **argv)
     sslrl_world_params_default(&p, SSLRL_FIELD_PAPER);
     sslrl_skill *k = NULL;
     if (!scripted) {
-        sslrl_mlp *net = NULL;
         sslrl_weights_meta meta;
         char err[512];
-        if (sslrl_weights_load(argv[optind], (int)exp_id, 1, &net, &meta, err, sizeof err) != SSLRL_OK) {
+        if (sslrl_skill_load(argv[optind], (int)exp_id, &k, &meta, err, sizeof err) != SSLRL_OK) {
             fprintf(stderr, "sslrl-episode: %s\n", err);
             return 1;
         }
         exp_id = meta.experiment;
         p = meta.world;
-        sslrl_experiment e;
-        sslrl_experiment_for_world((int)exp_id, &p, &e);
-        int rc = sslrl_skill_create(&e, &p, net, meta.train.gamma > 0 ? meta.train.gamma : 0.98, &k);
-        sslrl_mlp_destroy(net);
-        if (rc != SSLRL_OK) {
-            fprintf(stderr, "sslrl-episode: %s\n", sslrl_strerror(rc));
-            return 1;
-        }
     }
     sslrl_experiment e;
     sslrl_experiment_for_world((int)exp_id, &p, &e);

@@ -73,17 +73,17 @@ int main(int argc, char **argv)
     const char *path = scripted ? NULL : argv[optind];
     sslrl_weights_meta meta;
     memset(&meta, 0, sizeof meta);
-    sslrl_mlp *net = NULL;
-    if (!scripted) {
+    sslrl_skill *k = NULL;
+    if (!scripted) { /* the file's world and gamma, unless --field / --gamma */
         char err[512];
-        int rc = sslrl_weights_load(path, (int)exp_id, SSLRL_MAX_ACTIONS, &net, &meta, err, sizeof err);
+        int rc = sslrl_skill_load(path, (int)exp_id, &k, &meta, err, sizeof err);
         if (rc != SSLRL_OK) {
             fprintf(stderr, "sslrl-eval: %s\n", err);
             return 1;
         }
         exp_id = meta.experiment;
         if (gamma == 0)
-            gamma = meta.train.gamma > 0 && meta.train.gamma <= 1 ? meta.train.gamma : 0.98;
+            gamma = meta.train.gamma;
     } else {
         sslrl_robot_model model;
         if (sslrl_robot_model_parse(robot_name, &model) != SSLRL_OK) {
@@ -107,10 +107,15 @@ int main(int argc, char **argv)
     }
     sslrl_experiment e;
     sslrl_experiment_for_world((int)exp_id, &p, &e);
-    sslrl_skill *k = NULL;
     sslrl_world *w = NULL;
-    int rc = scripted ? sslrl_world_create(&p, &w) : sslrl_skill_create(&e, &p, net, gamma, &k);
-    sslrl_mlp_destroy(net);
+    int rc = SSLRL_OK;
+    if (scripted) {
+        rc = sslrl_world_create(&p, &w);
+    } else if (field_name || gamma != meta.train.gamma) {
+        sslrl_skill *file_skill = k;
+        rc = sslrl_skill_create(&e, &p, sslrl_skill_mlp(file_skill), gamma, &k);
+        sslrl_skill_destroy(file_skill);
+    }
     if (rc != SSLRL_OK) {
         fprintf(stderr, "sslrl-eval: cannot set up: %s\n", sslrl_strerror(rc));
         return 1;

@@ -30,9 +30,12 @@
 #ifndef SSLRL_SKILL_H
 #define SSLRL_SKILL_H
 
+#include <stddef.h>
+
 #include "sslrl/experiment.h"
 #include "sslrl/mlp.h"
 #include "sslrl/rng.h"
+#include "sslrl/weights.h"
 #include "sslrl/world.h"
 
 #ifdef __cplusplus
@@ -58,6 +61,17 @@ typedef struct sslrl_decision {
  * SSLRL_EMISMATCH or SSLRL_ENOMEM. */
 int sslrl_skill_create(const sslrl_experiment *e, const sslrl_world_params *p,
                        const sslrl_mlp *m, double gamma, sslrl_skill **out);
+/* A weights file as a ready skill: sslrl_weights_load(), then a skill for
+ * the file's experiment on the world parameters and with the gamma the
+ * file records. expect_experiment 1..6 refuses a file of another experiment
+ * (SSLRL_EMISMATCH); 0 accepts any. Beyond sslrl_weights_load()'s refusals
+ * (same codes, same messages), refuses world parameters that
+ * sslrl_world_params_check() rejects and a gamma outside (0, 1]
+ * (SSLRL_EFORMAT). Fills *out and, if meta is not NULL, *meta; on failure
+ * leaves both and writes a one-line explanation starting with the path
+ * into err (errlen bytes, may be NULL / 0). */
+int sslrl_skill_load(const char *path, int expect_experiment, sslrl_skill **out,
+                     sslrl_weights_meta *meta, char *err, size_t errlen);
 /* Frees a skill; NULL is ignored. */
 void sslrl_skill_destroy(sslrl_skill *k);
 

@@ -199,6 +199,30 @@ typedef struct sslrl_state {
                              ball's velocity. Ignored by the paper model. */
 } sslrl_state;
 
+/* ---- rules of a state ------------------------------------------------------ */
+
+/* Checks a state that did not come out of a step (a DMM's view of the
+ * field, a recorded trace) against the field and the terminal rules that
+ * sslrl_world_step() applies, in this order: the ball over the attacked
+ * goal line (GOAL between the posts, else WIDE) or over another line
+ * (OUT), a kicked ball at rest (SHORT), the agent's centre out of the
+ * field of play (ROBOT_OUT) or inside the defense area (DEFENSE), the
+ * episode's time limit (TIMEOUT); on a line counts as inside. Writes the
+ * first rule the state meets, or SSLRL_OUTCOME_NONE for a live state, to
+ * *outcome. Returns SSLRL_OK, or SSLRL_EINVAL (*outcome untouched) for a
+ * state that cannot be: NULL, a non-finite number, an unknown keeper mode,
+ * time < 0, a touch after `time`, a keeper or its home beyond the boundary
+ * walls. */
+int sslrl_state_check(const sslrl_world_params *p, const sslrl_state *s, sslrl_outcome *outcome);
+
+/* The same state seen from the other goal: turned by 180 degrees about the
+ * centre of the field (positions and velocities negated, the heading turned
+ * by pi and wrapped, turning rate, times and flags kept). A DMM that
+ * attacks the goal at -x turns its state with this before a decision (and
+ * the decision's field-frame velocities back with a minus sign). in and out
+ * may be the same. */
+void sslrl_state_mirror(const sslrl_state *in, sslrl_state *out);
+
 /* A velocity command in the robot's frame, held for one decision step. */
 typedef struct sslrl_command {
     double theta; /* moving direction relative to the heading (rad) */
@@ -225,6 +249,12 @@ const sslrl_world_params *sslrl_world_params_of(const sslrl_world *w);
 int sslrl_world_set_state(sslrl_world *w, const sslrl_state *s);
 /* Copies the whole state out. */
 void sslrl_world_get_state(const sslrl_world *w, sslrl_state *s);
+
+/* The speed a kick gives a ball at rest under p: the paper model's
+ * min(kick_force * kick_duration / ball_mass, ball_max_speed), the SSL
+ * model's kick_speed. It is what a DMM tells its robot's kicker when a
+ * decision kicks. */
+double sslrl_world_kick_speed(const sslrl_world_params *p);
 
 /* 1 when a kick of a robot at (x, y, heading) would reach the ball: the
  * paper model's ball touching the front, the SSL model's kick zone. */
