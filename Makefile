@@ -37,7 +37,7 @@ CXX     ?= c++
 OPT     ?= -O2
 WARN    := -Wall -Wextra -Werror
 PKGS    := ode lcm
-CPPFLAGS_ALL = -Iinclude -Ibuild/lcmgen $(shell pkg-config --cflags $(PKGS) 2>/dev/null) \
+CPPFLAGS_ALL = -Iinclude -Ibuild/lcmgen -Iclient $(shell pkg-config --cflags $(PKGS) 2>/dev/null) \
                -I/usr/include/eigen3 -DdDOUBLE
 CFLAGS_ALL   = -std=c11 -D_GNU_SOURCE $(OPT) -g $(WARN) -fPIC -ffp-contract=off
 CXXFLAGS_ALL = -std=c++14 $(OPT) -g $(WARN) -fPIC -ffp-contract=off -DEIGEN_NO_DEBUG
@@ -57,6 +57,7 @@ LCM_DEFS := $(wildcard lcm/*.lcm)
 SRV_C    := $(wildcard server/*.c)
 TOOL_C   := $(wildcard tools/sslrl-*.c)
 TOOLSUP_C:= $(filter-out $(TOOL_C),$(wildcard tools/*.c))
+CLIENT_C := $(wildcard client/*.c)
 TEST_C   := $(wildcard tests/test_*.c)
 TESTSUP_C:= $(wildcard tests/support_*.c)
 
@@ -68,6 +69,7 @@ TOOLS    := $(TOOL_C:tools/%.c=$(B)/bin/%)
 TESTS    := $(TEST_C:tests/%.c=$(B)/tests/%)
 TESTSUP_OBJ := $(TESTSUP_C:%.c=$(B)/%.o)
 TOOLSUP_OBJ := $(TOOLSUP_C:%.c=$(B)/%.o)
+CLIENT_OBJ  := $(CLIENT_C:%.c=$(B)/%.o)
 SERVER   := $(if $(SRV_C),$(B)/bin/sslrl-server)
 
 .PHONY: all lib tools server test test-plain test-asan test-install demo deps clean bench \
@@ -132,7 +134,8 @@ $(B)/libsslrl.so: $(LIB_OBJ) $(B)/sslrl.map
 	$(CXX) -shared -Wl,-soname,libsslrl.so.$(SOVERSION) -Wl,--version-script=$(B)/sslrl.map \
 	  -o $@ $(LIB_OBJ) $(EXTRA) $(LIB_LDLIBS)
 
-$(B)/liblcmtypes.a: $(LCM_OBJ)
+# The LCM message types and the DMM client API over them (client/).
+$(B)/liblcmtypes.a: $(LCM_OBJ) $(CLIENT_OBJ)
 	@rm -f $@
 	@if [ -n "$^" ]; then ar rcs $@ $^; else ar rcs $@; fi
 

@@ -34,7 +34,6 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "request.h"
 #include "service.h"
 #include "sslrl/error.h"
 #include "sslrl_server_stats_t.h"
@@ -524,11 +523,11 @@ static int parse_args(int argc, char **argv, options *o)
         {"help", no_argument, 0, O_HELP},
         {0, 0, 0, 0}};
     memset(o, 0, sizeof *o);
-    o->request_url = SRV_DEFAULT_REQUEST_URL;
-    o->reply_url = SRV_DEFAULT_REPLY_URL;
-    o->request_channel = SRV_DEFAULT_REQUEST_CHANNEL;
-    o->reply_channel = SRV_DEFAULT_REPLY_CHANNEL;
-    o->stats_channel = SRV_DEFAULT_STATS_CHANNEL;
+    o->request_url = SSLRL_DMM_REQUEST_URL;
+    o->reply_url = SSLRL_DMM_REPLY_URL;
+    o->request_channel = SSLRL_DMM_REQUEST_CHANNEL;
+    o->reply_channel = SSLRL_DMM_REPLY_CHANNEL;
+    o->stats_channel = SSLRL_DMM_STATS_CHANNEL;
     o->field_name = "paper";
     o->max_robots = 16;
     o->deadline_ms = 16;

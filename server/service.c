@@ -14,14 +14,6 @@
 
 #define SRV_MAX_FILES 64
 
-const char *srv_status_name(int status)
-{
-    static const char *names[SRV_N_STATUS] = {
-        "ok",      "superseded",    "deadline",      "late",     "bad_number", "off_field",
-        "unknown_robot", "unknown_skill", "terminal", "bad_request", "internal"};
-    return status >= 0 && status < SRV_N_STATUS ? names[status] : "unknown";
-}
-
 /* ---- weights -------------------------------------------------------------- */
 
 struct srv_skillset {

@@ -16,6 +16,7 @@
 #include "sslrl/experiment.h"
 #include "sslrl/skill.h"
 #include "sslrl/world.h"
+#include "sslrl_dmm.h"
 #include "sslrl_skill_reply_t.h"
 #include "sslrl_skill_request_t.h"
 
@@ -33,10 +34,7 @@ enum {
     SRV_BAD_REQUEST = SSLRL_SKILL_REPLY_T_STATUS_BAD_REQUEST,
     SRV_INTERNAL = SSLRL_SKILL_REPLY_T_STATUS_INTERNAL
 };
-#define SRV_N_STATUS 11
-
-/* A short lower-case name of a status ("ok", "superseded", ...). */
-const char *srv_status_name(int status);
+#define SRV_N_STATUS SSLRL_DMM_N_STATUS /* names: sslrl_dmm_status_name() */
 
 /* Physical limits beyond which a finite number is still refused
  * (SRV_BAD_NUMBER): nothing on an SSL field moves this fast. */

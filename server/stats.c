@@ -97,7 +97,7 @@ static void print_statuses(const srv_counters *c, FILE *out)
 {
     for (int s = 0; s < SRV_N_STATUS; s++)
         if (s == SRV_OK || c->by_status[s])
-            fprintf(out, " %s=%lld", srv_status_name(s), (long long)c->by_status[s]);
+            fprintf(out, " %s=%lld", sslrl_dmm_status_name(s), (long long)c->by_status[s]);
 }
 
 void srv_counters_print_line(const srv_counters *c, double uptime_s, FILE *out)
@@ -121,7 +121,7 @@ void srv_counters_print_summary(const srv_counters *c, double uptime_s, FILE *ou
     fprintf(out, "  requests       %lld\n", (long long)c->requests);
     fprintf(out, "  replies        %lld\n", (long long)c->replies);
     for (int s = 0; s < SRV_N_STATUS; s++)
-        fprintf(out, "    %-14s %lld\n", srv_status_name(s), (long long)c->by_status[s]);
+        fprintf(out, "    %-14s %lld\n", sslrl_dmm_status_name(s), (long long)c->by_status[s]);
     fprintf(out, "  decode errors  %lld\n", (long long)c->decode_errors);
     fprintf(out, "  deadline misses %lld\n",
             (long long)(c->by_status[SRV_DEADLINE] + c->by_status[SRV_LATE]));

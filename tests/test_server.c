@@ -41,7 +41,7 @@
  * as well (the binary links only libsslrl and the LCM types). */
 #include "../server/service.c"
 #include "../server/stats.c"
-#include "../server/request.h"
+#include "sslrl_dmm.h"
 
 extern char **environ;
 
@@ -279,7 +279,15 @@ static const char *server_log(const fixture *f)
 static void request_from_state(const sslrl_state *s, int e, int robot, int sign,
                                sslrl_skill_request_t *rq)
 {
-    srv_request_from_state(s, e, robot, sign, rq);
+    sslrl_dmm_robot r;
+    memset(&r, 0, sizeof r);
+    sslrl_dmm_begin(&r, robot, e, sign);
+    sslrl_dmm_sync(&r, s);
+    sslrl_state view = *s;
+    if (sign < 0)
+        sslrl_state_mirror(s, &view);
+    sslrl_dmm_fill_request(&r, &view, 0, rq);
+    rq->seq = 0; /* send_request numbers it */
 }
 
 static void start_state(const fixture *f, int e, uint64_t i, sslrl_state *s)
@@ -1110,10 +1118,10 @@ static void test_histogram_quantiles(void **state)
 static void test_status_names_and_counters(void **state)
 {
     (void)state;
-    assert_string_equal(srv_status_name(SRV_OK), "ok");
-    assert_string_equal(srv_status_name(SRV_SUPERSEDED), "superseded");
-    assert_string_equal(srv_status_name(SRV_INTERNAL), "internal");
-    assert_string_equal(srv_status_name(99), "unknown");
+    assert_string_equal(sslrl_dmm_status_name(SRV_OK), "ok");
+    assert_string_equal(sslrl_dmm_status_name(SRV_SUPERSEDED), "superseded");
+    assert_string_equal(sslrl_dmm_status_name(SRV_INTERNAL), "internal");
+    assert_string_equal(sslrl_dmm_status_name(99), "unknown");
     assert_int_equal(SRV_N_STATUS, SSLRL_SKILL_REPLY_T_STATUS_INTERNAL + 1);
     static srv_counters c;
     srv_counters_init(&c);
