@@ -139,17 +139,26 @@ $(B)/liblcmtypes.a: $(LCM_OBJ) $(CLIENT_OBJ)
 	@rm -f $@
 	@if [ -n "$^" ]; then ar rcs $@ $^; else ar rcs $@; fi
 
-$(B)/bin/sslrl-server: $(SRV_OBJ) $(B)/libsslrl.a $(B)/liblcmtypes.a
+# The server's objects but main: linked by the server and by the tests of
+# its parts (tests/test_service.c).
+$(B)/libsslrl_server.a: $(filter-out $(B)/server/main.o,$(SRV_OBJ))
+	@rm -f $@
+	ar rcs $@ $^
+
+$(B)/bin/sslrl-server: $(B)/server/main.o $(B)/libsslrl_server.a $(B)/libsslrl.a $(B)/liblcmtypes.a
 	@mkdir -p $(dir $@)
-	$(CC) $(EXTRA) -o $@ $(SRV_OBJ) $(B)/libsslrl.a $(B)/liblcmtypes.a $(LDLIBS_ALL)
+	$(CC) $(EXTRA) -o $@ $(B)/server/main.o $(B)/libsslrl_server.a $(B)/libsslrl.a $(B)/liblcmtypes.a $(LDLIBS_ALL)
 
 $(B)/bin/%: $(B)/tools/%.o $(TOOLSUP_OBJ) $(B)/libsslrl.a $(B)/liblcmtypes.a
 	@mkdir -p $(dir $@)
 	$(CC) $(EXTRA) -o $@ $< $(TOOLSUP_OBJ) $(B)/libsslrl.a $(B)/liblcmtypes.a $(LDLIBS_ALL)
 
-$(B)/tests/%: $(B)/tests/%.o $(TESTSUP_OBJ) $(TOOLSUP_OBJ) $(B)/libsslrl.a $(B)/liblcmtypes.a
+$(B)/tests/%: $(B)/tests/%.o $(TESTSUP_OBJ) $(TOOLSUP_OBJ) $(B)/libsslrl_server.a $(B)/libsslrl.a $(B)/liblcmtypes.a
 	@mkdir -p $(dir $@)
-	$(CC) $(EXTRA) -o $@ $< $(TESTSUP_OBJ) $(TOOLSUP_OBJ) $(B)/libsslrl.a $(B)/liblcmtypes.a -lcmocka $(LDLIBS_ALL)
+	$(CC) $(EXTRA) -o $@ $< $(TESTSUP_OBJ) $(TOOLSUP_OBJ) $(B)/libsslrl_server.a $(B)/libsslrl.a $(B)/liblcmtypes.a -lcmocka $(LDLIBS_ALL)
+
+# Tests may include the server's headers (and link its objects, above).
+$(B)/tests/%.o: CPPFLAGS_ALL += -Iserver
 
 # ---- tests -------------------------------------------------------------------
 # The tests run inside a private network namespace (tests/netns-run) so that

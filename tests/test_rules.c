@@ -187,6 +187,11 @@ static void test_mirror(void **st)
     assert_true(m.keeper_home[0] == -s.keeper_home[0]);
     assert_true(m.time == s.time && m.touch_time == s.touch_time && m.kicked == 1 &&
                 m.keeper_mode == s.keeper_mode);
+    for (double a = -20; a < 20; a += 0.37) {
+        double w = sslrl_wrap_angle(a);
+        assert_true(w >= -M_PI && w < M_PI);
+        assert_true(fabs(remainder(w - a, 2 * M_PI)) < 1e-9);
+    }
     /* Twice is the state itself (the heading up to rounding), in place too. */
     sslrl_state_mirror(&m, &m);
     assert_true(m.ball[0] == s.ball[0] && m.robot[1] == s.robot[1]);
