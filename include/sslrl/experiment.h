@@ -90,7 +90,7 @@ int sslrl_experiment_action(const sslrl_experiment *e, int a, sslrl_command *out
 int sslrl_experiment_is_kick(const sslrl_experiment *e, int a);
 
 /* A random start for episode `seed` under the fixed evaluation conditions
- * (DESIGN.md): ball uniform over the attacking half at least 0.1 m inside
+ * (docs/MODEL.md): ball uniform over the attacking half at least 0.1 m inside
  * the lines and outside the defense area; robot 0.3-2.0 m from the ball
  * inside the field, heading uniform; moving ball 0.5-1.5 m/s in a uniform
  * direction; confined keeper on the goal line between the posts, smarter

@@ -4,7 +4,7 @@
  * +x points at the goal the agent attacks, +y to its left. Headings are
  * measured from +x, counter-clockwise.
  *
- * What is simulated (DESIGN.md section 2):
+ * What is simulated (docs/MODEL.md has the numbers and why):
  *  - the ball: an ODE sphere moving in the ground plane, slowed by a
  *    constant rolling deceleration, bouncing off goal walls, goal posts,
  *    boundary walls and robots (ODE contacts, restitution, no friction);
