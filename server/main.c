@@ -50,8 +50,8 @@
 typedef struct options {
     const char *request_url, *reply_url;
     const char *request_channel, *reply_channel, *stats_channel;
-    const char *field_name;
-    sslrl_field field;
+    const char *field_name, *robot_name;
+    srv_world world;
     int max_robots;
     double deadline_ms;
     int threads;
@@ -423,7 +423,7 @@ static void reload(server *srv)
     char err[1024] = "";
     srv_skillset *fresh = NULL;
     fprintf(stderr, "sslrl-server: SIGHUP: reloading weights\n");
-    int rc = srv_skillset_load(srv->o.paths, srv->o.n_paths, &srv->o.field, srv->n_workers,
+    int rc = srv_skillset_load(srv->o.paths, srv->o.n_paths, &srv->o.world, srv->n_workers,
                                stderr, &fresh, err, sizeof err);
     pthread_mutex_lock(&srv->mu);
     if (rc != SSLRL_OK)
@@ -460,6 +460,10 @@ static void usage(FILE *out)
             "  WEIGHTS                weights files or directories of *.sslrlw (default: weights/)\n"
             "  --field NAME           field preset: paper, divb, diva (default paper); every\n"
             "                         weights file must have been trained on it\n"
+            "  --robot NAME           robot model: paper or ssl (default: paper on the paper\n"
+            "                         field, ssl on the others); a weights directory serves\n"
+            "                         its subdirectory FIELD-ROBOT (weights/divb-ssl/) if it\n"
+            "                         has one, else its own files\n"
             "  --request-url URL      LCM URL the requests arrive on\n"
             "                         (default udpm://239.255.76.67:7667?ttl=0)\n"
             "  --reply-url URL        LCM URL replies and stats are published on\n"
@@ -504,10 +508,11 @@ static int parse_double(const char *s, double lo, double hi, double *out)
 /* Returns 0 to run, 1 for --help, -1 on a usage error (already printed). */
 static int parse_args(int argc, char **argv, options *o)
 {
-    enum { O_FIELD = 256, O_RQ_URL, O_RP_URL, O_URL, O_RQ_CH, O_RP_CH, O_ST_CH, O_ROBOTS,
+    enum { O_FIELD = 256, O_ROBOT, O_RQ_URL, O_RP_URL, O_URL, O_RQ_CH, O_RP_CH, O_ST_CH, O_ROBOTS,
            O_DEADLINE, O_THREADS, O_PERIOD, O_RT, O_VERBOSE, O_HELP };
     static const struct option longopts[] = {
         {"field", required_argument, 0, O_FIELD},
+        {"robot", required_argument, 0, O_ROBOT},
         {"request-url", required_argument, 0, O_RQ_URL},
         {"reply-url", required_argument, 0, O_RP_URL},
         {"url", required_argument, 0, O_URL},
@@ -538,6 +543,7 @@ static int parse_args(int argc, char **argv, options *o)
     while (!bad && (c = getopt_long(argc, argv, "hv", longopts, NULL)) != -1) {
         switch (c) {
         case O_FIELD: o->field_name = optarg; break;
+        case O_ROBOT: o->robot_name = optarg; break;
         case O_RQ_URL: o->request_url = optarg; break;
         case O_RP_URL: o->reply_url = optarg; break;
         case O_URL: o->request_url = o->reply_url = optarg; break;
@@ -578,9 +584,16 @@ static int parse_args(int argc, char **argv, options *o)
         return -1;
     }
     sslrl_field_preset preset;
-    if (sslrl_field_preset_parse(o->field_name, &preset) != SSLRL_OK ||
-        sslrl_field_preset_get(preset, &o->field) != SSLRL_OK) {
+    sslrl_robot_model robot = SSLRL_ROBOT_PAPER;
+    if (sslrl_field_preset_parse(o->field_name, &preset) != SSLRL_OK) {
         fprintf(stderr, "sslrl-server: unknown field '%s' (paper, divb or diva)\n", o->field_name);
+        return -1;
+    }
+    if (!o->robot_name) /* the paper's field is played by the paper's robot */
+        o->robot_name = preset == SSLRL_FIELD_PAPER ? "paper" : "ssl";
+    if (sslrl_robot_model_parse(o->robot_name, &robot) != SSLRL_OK ||
+        srv_world_make(preset, robot, &o->world) != SSLRL_OK) {
+        fprintf(stderr, "sslrl-server: unknown robot model '%s' (paper or ssl)\n", o->robot_name);
         return -1;
     }
     for (int i = optind; i < argc; i++) {
@@ -645,7 +658,7 @@ int main(int argc, char **argv)
     }
 
     char err[1024] = "";
-    if (srv_skillset_load(srv->o.paths, srv->o.n_paths, &srv->o.field, srv->o.threads, stderr,
+    if (srv_skillset_load(srv->o.paths, srv->o.n_paths, &srv->o.world, srv->o.threads, stderr,
                           &srv->set, err, sizeof err) != SSLRL_OK) {
         fprintf(stderr, "sslrl-server: refusing to start: %s\n", err);
         return 1;
@@ -686,9 +699,9 @@ int main(int argc, char **argv)
     }
 
     fprintf(stderr,
-            "sslrl-server: ready: %d skills (mask 0x%02x), field %s, requests %s on %s, "
+            "sslrl-server: ready: %d skills (mask 0x%02x), world %s, requests %s on %s, "
             "replies %s and stats %s on %s, %d robots, deadline %.3g ms, %d threads%s\n",
-            srv_skillset_count(srv->set), srv_skillset_mask(srv->set), srv->o.field_name,
+            srv_skillset_count(srv->set), srv_skillset_mask(srv->set), srv->o.world.name,
             srv->o.request_channel, srv->o.request_url, srv->o.reply_channel,
             srv->o.stats_channel, srv->o.reply_url, srv->o.max_robots, srv->o.deadline_ms,
             srv->o.threads, srv->o.rt_priority ? ", SCHED_FIFO" : "");

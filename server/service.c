@@ -47,9 +47,41 @@ static int ends_with(const char *s, const char *suffix)
 
 /* Adds path (a file) or the *.sslrlw files of path (a directory) to
  * files[*n], each a malloc'ed string. */
-static int collect(const char *path, char **files, int *n, char *err, size_t errlen)
+int srv_world_make(sslrl_field_preset field, sslrl_robot_model robot, srv_world *w)
+{
+    static const char *fields[] = {"paper", "divb", "diva"};
+    if (!w || (unsigned)field > 2 || sslrl_field_preset_get(field, &w->field) != SSLRL_OK ||
+        (robot != SSLRL_ROBOT_PAPER && robot != SSLRL_ROBOT_SSL))
+        return SSLRL_EINVAL;
+    w->robot_model = robot;
+    snprintf(w->name, sizeof w->name, "%s-%s", fields[field], sslrl_robot_model_name(robot));
+    return SSLRL_OK;
+}
+
+/* The directory a weights directory serves for `world`: its subdirectory
+ * world->name if there is one, else itself. */
+static int world_dir(const char *path, const srv_world *world, char *out, size_t n)
 {
     struct stat st;
+    int len = snprintf(out, n, "%s%s%s", path, path[strlen(path) - 1] == '/' ? "" : "/", world->name);
+    if (len > 0 && (size_t)len < n && stat(out, &st) == 0 && S_ISDIR(st.st_mode))
+        return 1;
+    snprintf(out, n, "%s", path);
+    return 0;
+}
+
+static int collect(const char *given, const srv_world *world, char **files, int *n, FILE *log,
+                   char *err, size_t errlen)
+{
+    struct stat st;
+    char dir[4096];
+    const char *path = given;
+    if (given[0] && stat(given, &st) == 0 && S_ISDIR(st.st_mode)) {
+        world_dir(given, world, dir, sizeof dir);
+        path = dir;
+        if (log)
+            fprintf(log, "sslrl-server: serving %s (field and robot %s)\n", path, world->name);
+    }
     if (stat(path, &st) != 0) {
         set_err(err, errlen, "%s: %s", path, strerror(errno));
         return SSLRL_EIO;
@@ -133,7 +165,7 @@ static int same_field(const sslrl_field *a, const sslrl_field *b)
            a->defense_width == b->defense_width && a->defense_depth == b->defense_depth;
 }
 
-static int load_one(srv_skillset *set, const char *path, const sslrl_field *field, FILE *log,
+static int load_one(srv_skillset *set, const char *path, const srv_world *world, FILE *log,
                     char *err, size_t errlen)
 {
     char why[512] = "";
@@ -155,9 +187,14 @@ static int load_one(srv_skillset *set, const char *path, const sslrl_field *fiel
     if (set->have[e]) {
         set_err(err, errlen, "%s: a second weights file for experiment %d", path, e);
         rc = SSLRL_EMISMATCH;
-    } else if (!same_field(&meta.world.field, field)) {
+    } else if (!same_field(&meta.world.field, &world->field)) {
         set_err(err, errlen, "%s: trained on %s, but the server runs on %s (use --field)", path,
-                field_name(&meta.world.field, a, sizeof a), field_name(field, b, sizeof b));
+                field_name(&meta.world.field, a, sizeof a), field_name(&world->field, b, sizeof b));
+        rc = SSLRL_EMISMATCH;
+    } else if (meta.world.robot_model != world->robot_model) {
+        set_err(err, errlen, "%s: trained for the %s robot model, but the server runs the %s one "
+                "(use --robot)", path, sslrl_robot_model_name(meta.world.robot_model),
+                sslrl_robot_model_name(world->robot_model));
         rc = SSLRL_EMISMATCH;
     }
     if (rc == SSLRL_OK) {
@@ -191,17 +228,17 @@ static int load_one(srv_skillset *set, const char *path, const sslrl_field *fiel
     return rc;
 }
 
-int srv_skillset_load(const char *const *paths, int n_paths, const sslrl_field *field,
+int srv_skillset_load(const char *const *paths, int n_paths, const srv_world *world,
                       int n_workers, FILE *log, srv_skillset **out, char *err, size_t errlen)
 {
-    if (!paths || n_paths < 1 || !field || n_workers < 1 || !out) {
+    if (!paths || n_paths < 1 || !world || n_workers < 1 || !out) {
         set_err(err, errlen, "no weights given");
         return SSLRL_EINVAL;
     }
     char *files[SRV_MAX_FILES];
     int n = 0, rc = SSLRL_OK;
     for (int i = 0; rc == SSLRL_OK && i < n_paths; i++)
-        rc = collect(paths[i], files, &n, err, errlen);
+        rc = collect(paths[i], world, files, &n, log, err, errlen);
     srv_skillset *set = NULL;
     if (rc == SSLRL_OK) {
         set = calloc(1, sizeof *set);
@@ -211,7 +248,7 @@ int srv_skillset_load(const char *const *paths, int n_paths, const sslrl_field *
             set->n_workers = n_workers;
     }
     for (int i = 0; rc == SSLRL_OK && i < n; i++)
-        rc = load_one(set, files[i], field, log, err, errlen);
+        rc = load_one(set, files[i], world, log, err, errlen);
     for (int i = 0; i < n; i++)
         free(files[i]);
     if (rc != SSLRL_OK) {

@@ -48,15 +48,30 @@ enum {
  * sslrl_skill per worker thread (a skill handle is single-threaded). */
 typedef struct srv_skillset srv_skillset;
 
+/* The world the server serves: a field preset and a robot model. Its
+ * weights live in a directory's subdirectory named FIELD-ROBOT (e.g.
+ * weights/divb-ssl/), or in the directory itself (the paper's field and
+ * robot: weights/). */
+typedef struct srv_world {
+    sslrl_field field;
+    int robot_model;     /* sslrl_robot_model */
+    char name[32];       /* "divb-ssl" */
+} srv_world;
+
+/* Fills *w for a field preset and robot model. Returns SSLRL_OK or
+ * SSLRL_EINVAL. */
+int srv_world_make(sslrl_field_preset field, sslrl_robot_model robot, srv_world *w);
+
 /* Loads the weights in paths[0..n_paths-1]. A path is a weights file or a
- * directory, which contributes every *.sslrlw file in it (sorted by name).
- * A file named expN.sslrlw must hold experiment N. Every file must have
- * been trained on `field` (the server's --field preset), and no two files
- * may hold the same experiment. Builds n_workers skill handles per
- * experiment. On failure returns a negative sslrl code, writes nothing to
- * *out and explains in err (which file, and why). Logs one line per loaded
- * file to `log` (may be NULL). */
-int srv_skillset_load(const char *const *paths, int n_paths, const sslrl_field *field,
+ * directory, which contributes every *.sslrlw file of its subdirectory
+ * world->name if it has one, else of itself (sorted by name). A file named
+ * expN.sslrlw must hold experiment N. Every file must have been trained on
+ * the world's field and robot model (the server's --field and --robot),
+ * and no two files may hold the same experiment. Builds n_workers skill
+ * handles per experiment. On failure returns a negative sslrl code, writes
+ * nothing to *out and explains in err (which file, and why). Logs the
+ * directory it serves and one line per loaded file to `log` (may be NULL). */
+int srv_skillset_load(const char *const *paths, int n_paths, const srv_world *world,
                       int n_workers, FILE *log, srv_skillset **out, char *err, size_t errlen);
 void srv_skillset_destroy(srv_skillset *set);
 

@@ -9,11 +9,13 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 
 #include "support_server.h"
 
 #include "service.h"
 #include "sslrl/error.h"
+#include "sslrl/weights.h"
 #include "sslrl_dmm.h"
 #include "stats.h"
 
@@ -69,6 +71,54 @@ static void test_status_names_and_counters(void **state)
     assert_true(m.latency_max_us == 30000);
 }
 
+/* Weights for the SSL robot on Division B, in DIR/divb-ssl/: a directory
+ * serves the subdirectory of the server's world, and a file of another
+ * robot model is refused by name. */
+static void test_world_directory(void **state)
+{
+    fixture *f = *state;
+    fx_write_all_weights(f, 901); /* the paper's, in f->weights itself */
+    char dir[300], path[340], err[512];
+    snprintf(dir, sizeof dir, "%s/divb-ssl", f->weights);
+    assert_int_equal(mkdir(dir, 0755), 0);
+    sslrl_weights_meta meta;
+    memset(&meta, 0, sizeof meta);
+    meta.experiment = 3;
+    sslrl_world_params_init(&meta.world, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL);
+    meta.train.gamma = 1;
+    sslrl_experiment ex;
+    sslrl_experiment_for_world(3, &meta.world, &ex);
+    int sizes[3] = {ex.n_features, 8, 1};
+    sslrl_mlp *m = NULL;
+    assert_int_equal(sslrl_mlp_create(3, sizes, 1, 5, &m), SSLRL_OK);
+    snprintf(path, sizeof path, "%s/exp3.sslrlw", dir);
+    assert_int_equal(sslrl_weights_save(path, m, &meta), SSLRL_OK);
+    sslrl_mlp_destroy(m);
+
+    const char *paths[] = {f->weights};
+    srv_world ssl, paper, divb_paper;
+    assert_int_equal(srv_world_make(SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL, &ssl), SSLRL_OK);
+    assert_string_equal(ssl.name, "divb-ssl");
+    assert_int_equal(srv_world_make(SSLRL_FIELD_PAPER, SSLRL_ROBOT_PAPER, &paper), SSLRL_OK);
+    srv_skillset *set = NULL;
+    assert_int_equal(srv_skillset_load(paths, 1, &ssl, 1, NULL, &set, err, sizeof err), SSLRL_OK);
+    assert_int_equal(srv_skillset_mask(set), 1 << 2); /* only exp3, from divb-ssl/ */
+    assert_int_equal(srv_skillset_params(set, 3)->robot_model, SSLRL_ROBOT_SSL);
+    srv_skillset_destroy(set);
+    assert_int_equal(srv_skillset_load(paths, 1, &paper, 1, NULL, &set, err, sizeof err), SSLRL_OK);
+    assert_int_equal(srv_skillset_mask(set), 0x3f); /* the paper's six */
+    srv_skillset_destroy(set);
+    /* the SSL file named directly, on a server of the paper robot: refused */
+    assert_int_equal(srv_world_make(SSLRL_FIELD_DIV_B, SSLRL_ROBOT_PAPER, &divb_paper), SSLRL_OK);
+    const char *direct[] = {path};
+    set = NULL;
+    assert_int_equal(srv_skillset_load(direct, 1, &divb_paper, 1, NULL, &set, err, sizeof err),
+                     SSLRL_EMISMATCH);
+    assert_null(set);
+    assert_non_null(strstr(err, "robot model"));
+    assert_int_equal(srv_world_make(SSLRL_FIELD_DIV_B, 7, &divb_paper), SSLRL_EINVAL);
+}
+
 /* The request -> state mapping, in process: exact for +1, a rotation by
  * 180 degrees for -1, and each check with its status, in order. */
 static void test_request_mapping(void **state)
@@ -78,7 +128,9 @@ static void test_request_mapping(void **state)
     const char *paths[] = {f->weights};
     srv_skillset *set = NULL;
     char err[256];
-    assert_int_equal(srv_skillset_load(paths, 1, &f->params.field, 1, NULL, &set, err, sizeof err),
+    srv_world world;
+    assert_int_equal(srv_world_make(SSLRL_FIELD_PAPER, SSLRL_ROBOT_PAPER, &world), SSLRL_OK);
+    assert_int_equal(srv_skillset_load(paths, 1, &world, 1, NULL, &set, err, sizeof err),
                      SSLRL_OK);
     assert_int_equal(srv_skillset_mask(set), 0x3f);
     for (int e = 1; e <= 6; e++) {
@@ -157,6 +209,7 @@ int main(void)
         cmocka_unit_test(test_histogram_quantiles),
         cmocka_unit_test(test_status_names_and_counters),
         cmocka_unit_test_setup_teardown(test_request_mapping, fx_setup, fx_teardown),
+        cmocka_unit_test_setup_teardown(test_world_directory, fx_setup, fx_teardown),
     };
     return cmocka_run_group_tests_name("service", tests, NULL, NULL);
 }

@@ -1,0 +1,476 @@
+/* sslrl-grsim - plays an experiment's test episodes in grSim, the league's
+ * simulator, through sslrl-server: SSL-Vision packets in, LCM requests to
+ * and replies from the server, grSim commands out every frame. Starts come
+ * from the fixed evaluation conditions and the project's test seeds, are
+ * placed with grSim's replacement packet, the experiment's keeper is driven
+ * in grSim by the project's keeper rules, and outcomes are judged by the
+ * project's own terminal rules. One line per episode, then a summary with
+ * its Wilson interval, like sslrl-eval. --shooter plays the hand-written
+ * shooter (tools/shooter.c) on the same starts instead of the server.
+ *
+ * Run it, grSim and sslrl-server in one private network namespace
+ * (tools/grsim-eval does all three).
+ */
+#include <getopt.h>
+#include <lcm/lcm.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "grsim_wire.h"
+#include "shooter.h"
+#include "sslrl/error.h"
+#include "sslrl/experiment.h"
+#include "sslrl_dmm.h"
+#include "tool_common.h"
+
+#define FPS 60.0                 /* grSim: every frame is 1/60 s of simulated time */
+#define FRAMES_PER_DECISION 3    /* one 50 ms decision */
+#define SETTLE_FRAMES 20         /* after a placement */
+#define REPLY_TIMEOUT_MS 40
+
+typedef struct options {
+    int exp, episodes, first, robot_id, yellow, keeper_id, shooter, quiet;
+    const char *field, *request_url, *reply_url, *request_channel, *reply_channel, *csv;
+} options;
+
+/* What vision says of one robot over the last three frames. */
+typedef struct track {
+    int n;
+    double x[3][3]; /* newest first: x, y, heading */
+} track;
+
+typedef struct bridge {
+    options o;
+    sslrl_world_params p;
+    sslrl_experiment e;
+    grsim_link link;
+    lcm_t *tx, *rx;
+    sslrl_dmm_robot dmm;
+    int have_reply;
+    sslrl_skill_reply_t reply;
+    track robot, keeper, ball;
+    FILE *csv;
+} bridge;
+
+/* ---- vision --------------------------------------------------------------- */
+
+static void track_push(track *t, double x, double y, double h)
+{
+    memmove(&t->x[1], &t->x[0], 2 * sizeof t->x[0]);
+    t->x[0][0] = x;
+    t->x[0][1] = y;
+    t->x[0][2] = h;
+    if (t->n < 3)
+        t->n++;
+}
+
+/* Velocity (vx, vy, omega) from the last three frames (zero before). */
+static void track_velocity(const track *t, double v[3])
+{
+    v[0] = v[1] = v[2] = 0;
+    if (t->n < 3)
+        return;
+    for (int k = 0; k < 2; k++)
+        v[k] = grsim_velocity3(t->x[0][k], t->x[1][k], t->x[2][k], FPS);
+    double h1 = t->x[0][2] - sslrl_wrap_angle(t->x[0][2] - t->x[1][2]);
+    double h2 = h1 - sslrl_wrap_angle(t->x[1][2] - t->x[2][2]);
+    v[2] = grsim_velocity3(t->x[0][2], h1, h2, FPS);
+}
+
+/* Reads one frame into the tracks. Returns 0, or -1 (vision lost, or the
+ * agent or ball not seen). */
+static int see(bridge *g)
+{
+    grsim_frame f;
+    if (grsim_link_frame(&g->link, &f) < 0)
+        return -1;
+    int team = g->o.yellow, other = !team;
+    if (!f.has_ball || !f.has_robot[team][g->o.robot_id])
+        return -1;
+    const grsim_robot *r = &f.robots[team][g->o.robot_id];
+    track_push(&g->robot, r->x, r->y, r->heading);
+    track_push(&g->ball, f.ball[0], f.ball[1], 0);
+    if (f.has_robot[other][g->o.keeper_id]) {
+        const grsim_robot *k = &f.robots[other][g->o.keeper_id];
+        track_push(&g->keeper, k->x, k->y, k->heading);
+    }
+    return 0;
+}
+
+/* The state as vision sees it, in the library's frame (grSim's, attacking
+ * +x), with the episode's clock, touch and kick. */
+static void vision_state(const bridge *g, const sslrl_state *start, double time, double touch,
+                         int kicked, sslrl_state *s)
+{
+    *s = *start;
+    double v[3];
+    s->ball[0] = g->ball.x[0][0];
+    s->ball[1] = g->ball.x[0][1];
+    track_velocity(&g->ball, v);
+    s->ball[2] = v[0];
+    s->ball[3] = v[1];
+    s->ball_roll[0] = v[0]; /* vision cannot see spin */
+    s->ball_roll[1] = v[1];
+    memcpy(s->robot, g->robot.x[0], sizeof s->robot);
+    track_velocity(&g->robot, s->robot_vel);
+    if (s->keeper_mode != SSLRL_KEEPER_NONE && g->keeper.n > 0) {
+        s->keeper[0] = g->keeper.x[0][0];
+        s->keeper[1] = g->keeper.x[0][1];
+        track_velocity(&g->keeper, v);
+        s->keeper[2] = v[0];
+        s->keeper[3] = v[1];
+    }
+    s->time = time;
+    s->touch_time = touch;
+    s->kicked = kicked;
+    s->outcome = SSLRL_OUTCOME_NONE;
+}
+
+/* ---- grSim commands -------------------------------------------------------------- */
+
+/* A field-frame velocity as grSim's robot-frame command at heading h. */
+static void command(bridge *g, int id, int yellow, double vx, double vy, double omega, double h,
+                    double kick)
+{
+    double c = cos(h), s = sin(h);
+    grsim_command cmd = {id, yellow, vx * c + vy * s, -vx * s + vy * c, omega, kick};
+    grsim_link_command(&g->link, &cmd);
+}
+
+/* Places the start: ball, agent, and the keeper (or parks it off the
+ * field). A moving ball is given the speed that slides down to the start's
+ * rolling speed (grSim's placed ball has no spin). */
+static void place(bridge *g, const sslrl_state *s)
+{
+    grsim_placement pl;
+    memset(&pl, 0, sizeof pl);
+    pl.has_ball = 1;
+    double g_roll = g->p.ball_spin_gain / (1 + g->p.ball_spin_gain);
+    pl.ball[0] = s->ball[0];
+    pl.ball[1] = s->ball[1];
+    pl.ball[2] = s->ball[2] / g_roll;
+    pl.ball[3] = s->ball[3] / g_roll;
+    pl.n_robots = 2;
+    pl.robots[0].id = g->o.robot_id;
+    pl.robots[0].yellow = g->o.yellow;
+    pl.robots[0].on = 1;
+    pl.robots[0].x = s->robot[0];
+    pl.robots[0].y = s->robot[1];
+    pl.robots[0].heading = s->robot[2];
+    pl.robots[1].id = g->o.keeper_id;
+    pl.robots[1].yellow = !g->o.yellow;
+    pl.robots[1].on = 1;
+    pl.robots[1].heading = M_PI; /* facing the field */
+    if (s->keeper_mode != SSLRL_KEEPER_NONE) {
+        pl.robots[1].x = s->keeper[0];
+        pl.robots[1].y = s->keeper[1];
+    } else {
+        pl.robots[1].x = -g->p.field.length / 2 - 0.2;
+        pl.robots[1].y = g->p.field.width / 2 + 0.2;
+    }
+    grsim_link_place(&g->link, &pl);
+}
+
+/* ---- the server ---------------------------------------------------------------- */
+
+static void on_reply(const lcm_recv_buf_t *rb, const char *channel, const sslrl_skill_reply_t *rp,
+                     void *user)
+{
+    (void)rb;
+    (void)channel;
+    bridge *g = user;
+    if (sslrl_dmm_read_reply(&g->dmm, rp) == SSLRL_DMM_STRAY)
+        return;
+    g->reply = *rp;
+    g->have_reply = 1;
+}
+
+/* Asks the server for state s. Returns 1 with g->reply holding a command,
+ * 0 when none came (refused, retry, or no answer in time). */
+static int ask(bridge *g, const sslrl_state *s)
+{
+    sslrl_skill_request_t rq;
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    sslrl_dmm_sync(&g->dmm, s);
+    sslrl_dmm_fill_request(&g->dmm, s, (int64_t)ts.tv_sec * 1000000 + ts.tv_nsec / 1000, &rq);
+    g->have_reply = 0;
+    sslrl_skill_request_t_publish(g->tx, g->o.request_channel, &rq);
+    double t0 = tool_now();
+    while (!g->have_reply) {
+        int left = REPLY_TIMEOUT_MS - (int)((tool_now() - t0) * 1e3);
+        if (left <= 0 || lcm_handle_timeout(g->rx, left) <= 0)
+            break;
+    }
+    return g->have_reply && sslrl_dmm_read_reply(&g->dmm, &g->reply) == SSLRL_DMM_COMMAND;
+}
+
+/* ---- one episode ------------------------------------------------------------------- */
+
+typedef struct episode_result {
+    sslrl_outcome outcome;
+    int decisions, missed;
+    double time;
+} episode_result;
+
+/* The project's terminal rules on what vision sees, plus the keeper's
+ * touch (the ball within reach of its body). */
+static sslrl_outcome judge(const bridge *g, const sslrl_state *s)
+{
+    sslrl_outcome o = SSLRL_OUTCOME_NONE;
+    if (sslrl_state_check(&g->p, s, &o) != SSLRL_OK)
+        return SSLRL_OUTCOME_OUT;
+    if (o == SSLRL_OUTCOME_NONE && s->keeper_mode != SSLRL_KEEPER_NONE &&
+        hypot(s->ball[0] - s->keeper[0], s->ball[1] - s->keeper[1]) <
+            g->p.robot_radius + g->p.ball_radius + 0.003)
+        o = SSLRL_OUTCOME_KEEPER;
+    return o;
+}
+
+static int play_episode(bridge *g, uint64_t seed, episode_result *res)
+{
+    sslrl_state start, s;
+    memset(res, 0, sizeof *res);
+    if (sslrl_experiment_start(&g->e, &g->p, seed, &start) != SSLRL_OK)
+        return -1;
+    memset(&g->robot, 0, sizeof g->robot);
+    memset(&g->keeper, 0, sizeof g->keeper);
+    memset(&g->ball, 0, sizeof g->ball);
+    const int moving = g->e.moving_ball;
+    for (int i = 0; i < SETTLE_FRAMES; i++) {
+        /* A moving ball is placed once, then left to slide into rolling. */
+        if (!moving || i == 0)
+            place(g, &start);
+        command(g, g->o.robot_id, g->o.yellow, 0, 0, 0, 0, 0);
+        command(g, g->o.keeper_id, !g->o.yellow, 0, 0, 0, 0, 0);
+        if (see(g) < 0)
+            return -1;
+        if (moving && i >= 5)
+            break;
+    }
+    sslrl_dmm_begin(&g->dmm, g->o.robot_id, g->o.exp, 1);
+    double touch = -1, field_dir = 0, speed = 0, omega = 0, kick_speed = 0;
+    int kicked = 0, armed = 0, frame = 0;
+    for (;;) {
+        double t = frame / FPS;
+        vision_state(g, &start, t, touch, kicked, &s);
+        /* The agent's first touch: the ball within reach of its body. */
+        if (touch < 0 && hypot(s.ball[0] - s.robot[0], s.ball[1] - s.robot[1]) <
+                             g->p.robot_radius + g->p.ball_radius + 0.005)
+            touch = s.touch_time = t;
+        sslrl_outcome o = judge(g, &s);
+        if (o != SSLRL_OUTCOME_NONE) {
+            res->outcome = o;
+            break;
+        }
+        if (frame % FRAMES_PER_DECISION == 0) {
+            res->decisions++;
+            double vx = 0, vy = 0;
+            int kick = 0;
+            if (g->o.shooter) {
+                shooter_command sc;
+                shooter_decide(&g->e, &g->p, &s, &sc);
+                vx = sc.vx;
+                vy = sc.vy;
+                omega = sc.omega;
+                kick = sc.kick;
+                kick_speed = sslrl_world_kick_speed(&g->p);
+            } else if (ask(g, &s)) {
+                double c = cos(s.robot[2]), sn = sin(s.robot[2]);
+                vx = g->reply.vx * c - g->reply.vy * sn;
+                vy = g->reply.vx * sn + g->reply.vy * c;
+                omega = g->reply.omega;
+                kick = g->reply.kick;
+                kick_speed = g->reply.kick_speed;
+            } else {
+                res->missed++;
+            }
+            field_dir = atan2(vy, vx);
+            speed = hypot(vx, vy);
+            armed = kick && !kicked;
+        }
+        command(g, g->o.robot_id, g->o.yellow, speed * cos(field_dir), speed * sin(field_dir), omega,
+                s.robot[2], armed ? kick_speed : 0);
+        if (s.keeper_mode != SSLRL_KEEPER_NONE) {
+            double kv[2];
+            sslrl_world_keeper_velocity(&g->p, &s, 1.0 / FPS, kv);
+            command(g, g->o.keeper_id, !g->o.yellow, kv[0], kv[1], 0,
+                    g->keeper.n ? g->keeper.x[0][2] : M_PI, 0);
+        }
+        double bx = s.ball[0], by = s.ball[1];
+        if (see(g) < 0)
+            return -1;
+        frame++;
+        /* The kick has fired once the ball jumps away: stop asking. */
+        if (armed && hypot(g->ball.x[0][0] - bx, g->ball.x[0][1] - by) * FPS > 0.5 * kick_speed) {
+            armed = 0;
+            kicked = 1;
+            if (touch < 0)
+                touch = frame / FPS;
+        }
+        if (g->csv)
+            fprintf(g->csv, "%llu,%d,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%d\n",
+                    (unsigned long long)seed, frame, s.ball[0], s.ball[1], s.robot[0], s.robot[1],
+                    s.robot[2], s.keeper[0], s.keeper[1], armed);
+    }
+    command(g, g->o.robot_id, g->o.yellow, 0, 0, 0, 0, 0);
+    res->time = s.time;
+    return 0;
+}
+
+/* ---- the program -------------------------------------------------------------------- */
+
+static void usage(FILE *f)
+{
+    fprintf(f, "usage: sslrl-grsim -e EXP [-n EPISODES] [--first N] [--field divb|diva|paper]\n"
+               "                   [--robot-id ID] [--yellow] [--keeper-id ID] [--shooter]\n"
+               "                   [--request-url URL] [--reply-url URL] [--request-channel C]\n"
+               "                   [--reply-channel C] [--csv FILE] [-q]\n"
+               "Plays test episodes SSLRL_TEST_SEED_BASE + first + 0..n-1 of experiment EXP in\n"
+               "grSim through sslrl-server (or the hand-written shooter), judged by the\n"
+               "project's terminal rules. The agent attacks the goal at +x; the keeper is\n"
+               "robot --keeper-id of the other team. Defaults: -n 200, divb, robot 0 blue,\n"
+               "the server's default URLs and channels.\n");
+}
+
+static int parse(int argc, char **argv, options *o)
+{
+    memset(o, 0, sizeof *o);
+    o->episodes = 200;
+    o->field = "divb";
+    o->request_url = SSLRL_DMM_REQUEST_URL;
+    o->reply_url = SSLRL_DMM_REPLY_URL;
+    o->request_channel = SSLRL_DMM_REQUEST_CHANNEL;
+    o->reply_channel = SSLRL_DMM_REPLY_CHANNEL;
+    enum { O_FIRST = 256, O_ROBOT, O_YELLOW, O_KEEPER, O_SHOOTER, O_RQU, O_RPU, O_RQC, O_RPC, O_CSV };
+    static const struct option opts[] = {
+        {"experiment", 1, 0, 'e'}, {"episodes", 1, 0, 'n'},     {"first", 1, 0, O_FIRST},
+        {"field", 1, 0, 'f'},      {"robot-id", 1, 0, O_ROBOT},  {"yellow", 0, 0, O_YELLOW},
+        {"keeper-id", 1, 0, O_KEEPER}, {"shooter", 0, 0, O_SHOOTER},
+        {"request-url", 1, 0, O_RQU}, {"reply-url", 1, 0, O_RPU},
+        {"request-channel", 1, 0, O_RQC}, {"reply-channel", 1, 0, O_RPC},
+        {"csv", 1, 0, O_CSV},      {"quiet", 0, 0, 'q'},         {"help", 0, 0, 'h'},
+        {0, 0, 0, 0},
+    };
+    int c;
+    long v;
+    while ((c = getopt_long(argc, argv, "e:n:f:qh", opts, NULL)) != -1) {
+        switch (c) {
+        case 'e': if (tool_int("--experiment", optarg, 1, 6, &v)) return 2; o->exp = (int)v; break;
+        case 'n': if (tool_int("--episodes", optarg, 1, 1000000, &v)) return 2; o->episodes = (int)v; break;
+        case O_FIRST: if (tool_int("--first", optarg, 0, 100000000, &v)) return 2; o->first = (int)v; break;
+        case O_ROBOT: if (tool_int("--robot-id", optarg, 0, GRSIM_MAX_ROBOTS - 1, &v)) return 2; o->robot_id = (int)v; break;
+        case O_KEEPER: if (tool_int("--keeper-id", optarg, 0, GRSIM_MAX_ROBOTS - 1, &v)) return 2; o->keeper_id = (int)v; break;
+        case 'f': o->field = optarg; break;
+        case O_YELLOW: o->yellow = 1; break;
+        case O_SHOOTER: o->shooter = 1; break;
+        case O_RQU: o->request_url = optarg; break;
+        case O_RPU: o->reply_url = optarg; break;
+        case O_RQC: o->request_channel = optarg; break;
+        case O_RPC: o->reply_channel = optarg; break;
+        case O_CSV: o->csv = optarg; break;
+        case 'q': o->quiet = 1; break;
+        case 'h': usage(stdout); return 1;
+        default: usage(stderr); return 2;
+        }
+    }
+    if (optind != argc || o->exp == 0) {
+        if (o->exp == 0)
+            fprintf(stderr, "sslrl-grsim: --experiment is required\n");
+        usage(stderr);
+        return 2;
+    }
+    return 0;
+}
+
+static int setup(bridge *g)
+{
+    sslrl_field_preset preset;
+    if (sslrl_field_preset_parse(g->o.field, &preset) != SSLRL_OK) {
+        fprintf(stderr, "sslrl-grsim: --field: unknown field '%s' (paper, divb, diva)\n", g->o.field);
+        return -1;
+    }
+    sslrl_world_params_init(&g->p, preset, SSLRL_ROBOT_SSL);
+    sslrl_experiment_for_world(g->o.exp, &g->p, &g->e);
+    if (grsim_link_open(&g->link, 2000) < 0)
+        return -1;
+    if (!g->o.shooter) {
+        g->rx = lcm_create(g->o.reply_url);
+        g->tx = g->rx && strcmp(g->o.request_url, g->o.reply_url) ? lcm_create(g->o.request_url) : g->rx;
+        if (!g->rx || !g->tx) {
+            fprintf(stderr, "sslrl-grsim: cannot open LCM on %s / %s\n", g->o.request_url,
+                    g->o.reply_url);
+            return -1;
+        }
+        sslrl_skill_reply_t_subscribe(g->rx, g->o.reply_channel, on_reply, g);
+    }
+    if (g->o.csv && !(g->csv = fopen(g->o.csv, "w"))) {
+        fprintf(stderr, "sslrl-grsim: cannot write %s\n", g->o.csv);
+        return -1;
+    }
+    if (g->csv)
+        fprintf(g->csv, "seed,frame,bx,by,rx,ry,rh,kx,ky,kick_armed\n");
+    return 0;
+}
+
+static int run(bridge *g, int *counts, int *goals)
+{
+    const char *who = g->o.shooter ? "shooter" : "sslrl";
+    for (int i = 0; i < g->o.episodes; i++) {
+        uint64_t seed = SSLRL_TEST_SEED_BASE + (uint64_t)g->o.first + (uint64_t)i;
+        episode_result r;
+        if (play_episode(g, seed, &r) < 0) {
+            fprintf(stderr, "sslrl-grsim: no vision of the ball and robot %d from grSim (is it "
+                            "running in this network namespace, with --robots > %d?)\n",
+                    g->o.robot_id, g->o.robot_id > g->o.keeper_id ? g->o.robot_id : g->o.keeper_id);
+            return -1;
+        }
+        counts[r.outcome]++;
+        *goals += r.outcome == SSLRL_OUTCOME_GOAL;
+        if (!g->o.quiet)
+            printf("episode %d seed %llu: %-9s %5.2f s, %3d decisions%s\n", i,
+                   (unsigned long long)seed, sslrl_outcome_name(r.outcome), r.time, r.decisions,
+                   r.missed ? " (some unanswered)" : "");
+        fflush(stdout);
+        (void)who;
+    }
+    return 0;
+}
+
+static void report(const bridge *g, const int *counts, int goals)
+{
+    double lo, hi;
+    tool_wilson(goals, g->o.episodes, &lo, &hi);
+    printf("experiment %d in grSim (%s, %s): %d/%d goals = %.1f %% (95 %% Wilson %.1f-%.1f %%)\n",
+           g->o.exp, g->o.field, g->o.shooter ? "hand-written shooter" : "sslrl-server", goals,
+           g->o.episodes, 100.0 * goals / g->o.episodes, 100 * lo, 100 * hi);
+    for (int o = 1; o < SSLRL_OUTCOME_COUNT; o++)
+        if (counts[o] && o != SSLRL_OUTCOME_GOAL)
+            printf("  %-10s %d\n", sslrl_outcome_name((sslrl_outcome)o), counts[o]);
+}
+
+int main(int argc, char **argv)
+{
+    bridge g;
+    memset(&g, 0, sizeof g);
+    int rc = parse(argc, argv, &g.o);
+    if (rc)
+        return rc == 1 ? 0 : rc;
+    if (setup(&g) < 0)
+        return 1;
+    int counts[SSLRL_OUTCOME_COUNT] = {0}, goals = 0;
+    rc = run(&g, counts, &goals);
+    if (rc == 0)
+        report(&g, counts, goals);
+    if (g.csv)
+        fclose(g.csv);
+    if (g.tx && g.tx != g.rx)
+        lcm_destroy(g.tx);
+    if (g.rx)
+        lcm_destroy(g.rx);
+    grsim_link_close(&g.link);
+    return rc == 0 ? 0 : 1;
+}
