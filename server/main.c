@@ -1,4 +1,4 @@
-/* sslrl-server: the learned shooting skills over LCM (DESIGN.md section 6).
+/* sslrl-server: the learned shooting skills over LCM (docs/SERVER.md).
  *
  * --threads decision threads (the main one included), each with its own
  * skill handles, share the work as leader and followers: one thread, the
@@ -82,6 +82,7 @@ typedef struct worker {
 typedef struct server {
     options o;
     lcm_t *rx, *tx;
+    lcm_subscription_t *sub;
     srv_skillset *set;     /* swapped only with rx_mu held and nothing in flight */
     worker workers[MAX_THREADS];
     int n_workers;
@@ -608,41 +609,41 @@ static int parse_args(int argc, char **argv, options *o)
     return 0;
 }
 
-/* ---- main ------------------------------------------------------------------------ */
+/* ---- start, serve, stop ----------------------------------------------------------- */
 
-int main(int argc, char **argv)
+/* SIGINT, SIGTERM and SIGHUP go to a signalfd; blocked before any thread
+ * exists so that LCM's threads and ours inherit the mask. Returns the fd,
+ * or -1. */
+static int block_signals(void)
 {
-    static server srv_storage;
-    server *srv = &srv_storage;
-    int rc = parse_args(argc, argv, &srv->o);
-    if (rc)
-        return rc > 0 ? 0 : 2;
-    setvbuf(stderr, NULL, _IOLBF, 0);
-
-    /* Signals go to a signalfd; block them before any thread exists so
-     * that LCM's and our threads inherit the mask. */
     sigset_t mask;
     sigemptyset(&mask);
     sigaddset(&mask, SIGINT);
     sigaddset(&mask, SIGTERM);
     sigaddset(&mask, SIGHUP);
     pthread_sigmask(SIG_BLOCK, &mask, NULL);
-
-    /* Real-time scheduling, before any thread exists: LCM's receive thread
-     * and the decision threads inherit it. */
-    if (srv->o.rt_priority) {
-        struct sched_param sp = {.sched_priority = srv->o.rt_priority};
-        int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
-        if (e) {
-            fprintf(stderr, "sslrl-server: --rt-priority: %s\n", strerror(e));
-            return 1;
-        }
-        if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
-            fprintf(stderr, "sslrl-server: --rt-priority: memory not locked: %s\n",
-                    strerror(errno));
-    }
     signal(SIGPIPE, SIG_IGN);
-    int sig_fd = signalfd(-1, &mask, SFD_CLOEXEC | SFD_NONBLOCK);
+    return signalfd(-1, &mask, SFD_CLOEXEC | SFD_NONBLOCK);
+}
+
+/* Real-time scheduling, before any thread exists: LCM's receive thread and
+ * the decision threads inherit it. Returns 0 or -1 (said why). */
+static int set_rt_priority(int prio)
+{
+    struct sched_param sp = {.sched_priority = prio};
+    int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+    if (e) {
+        fprintf(stderr, "sslrl-server: --rt-priority: %s\n", strerror(e));
+        return -1;
+    }
+    if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
+        fprintf(stderr, "sslrl-server: --rt-priority: memory not locked: %s\n", strerror(errno));
+    return 0;
+}
+
+/* Every worker's eventfd. Returns 0 or -1. */
+static int make_workers(server *srv)
+{
     srv->n_workers = srv->o.threads;
     for (int i = 0; i < srv->n_workers; i++) {
         worker *w = &srv->workers[i];
@@ -650,18 +651,20 @@ int main(int argc, char **argv)
         w->index = i;
         w->wake_fd = eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
         if (w->wake_fd < 0)
-            sig_fd = -1;
+            return -1;
     }
-    if (sig_fd < 0) {
-        fprintf(stderr, "sslrl-server: signalfd/eventfd: %s\n", strerror(errno));
-        return 1;
-    }
+    return 0;
+}
 
+/* Loads the weights, opens LCM, starts the helper threads. Returns 0, or
+ * -1 with a message. */
+static int start(server *srv)
+{
     char err[1024] = "";
     if (srv_skillset_load(srv->o.paths, srv->o.n_paths, &srv->o.world, srv->o.threads, stderr,
                           &srv->set, err, sizeof err) != SSLRL_OK) {
         fprintf(stderr, "sslrl-server: refusing to start: %s\n", err);
-        return 1;
+        return -1;
     }
     srv->slots = calloc((size_t)srv->o.max_robots, sizeof *srv->slots);
     srv->rx = lcm_create(srv->o.request_url);
@@ -672,14 +675,14 @@ int main(int argc, char **argv)
                 strncmp(srv->o.request_url, "udpm", 4) ? ""
                                                        : " (udpm needs a multicast route: "
                                                          "see docs/SERVER.md)");
-        return 1;
+        return -1;
     }
-    lcm_subscription_t *sub = lcm_subscribe(srv->rx, srv->o.request_channel, on_request, srv);
-    if (!sub) {
+    srv->sub = lcm_subscribe(srv->rx, srv->o.request_channel, on_request, srv);
+    if (!srv->sub) {
         fprintf(stderr, "sslrl-server: cannot subscribe to %s\n", srv->o.request_channel);
-        return 1;
+        return -1;
     }
-    lcm_subscription_set_queue_capacity(sub, LCM_QUEUE_CAPACITY);
+    lcm_subscription_set_queue_capacity(srv->sub, LCM_QUEUE_CAPACITY);
     pthread_mutex_init(&srv->mu, NULL);
     pthread_mutex_init(&srv->rx_mu, NULL);
     pthread_mutex_init(&srv->slots_mu, NULL);
@@ -690,14 +693,12 @@ int main(int argc, char **argv)
     srv_counters_init(&srv->counters);
     srv->deadline_ns = (uint64_t)llround(srv->o.deadline_ms * 1e6);
     srv->start_ns = mono_ns();
-
     for (int i = 1; i < srv->n_workers; i++) {
         if (pthread_create(&srv->workers[i].thread, NULL, helper_main, &srv->workers[i]) != 0) {
             fprintf(stderr, "sslrl-server: cannot start a decision thread\n");
-            return 1;
+            return -1;
         }
     }
-
     fprintf(stderr,
             "sslrl-server: ready: %d skills (mask 0x%02x), world %s, requests %s on %s, "
             "replies %s and stats %s on %s, %d robots, deadline %.3g ms, %d threads%s\n",
@@ -705,7 +706,29 @@ int main(int argc, char **argv)
             srv->o.request_channel, srv->o.request_url, srv->o.reply_channel,
             srv->o.stats_channel, srv->o.reply_url, srv->o.max_robots, srv->o.deadline_ms,
             srv->o.threads, srv->o.rt_priority ? ", SCHED_FIFO" : "");
+    return 0;
+}
 
+/* Handles the signals sig_fd holds; returns 1 when one says stop. */
+static int on_signals(server *srv, int sig_fd)
+{
+    int stop = 0;
+    struct signalfd_siginfo si;
+    while (read(sig_fd, &si, sizeof si) == (ssize_t)sizeof si) {
+        if (si.ssi_signo == SIGHUP) {
+            reload(srv);
+        } else {
+            fprintf(stderr, "sslrl-server: %s: stopping\n", strsignal((int)si.ssi_signo));
+            stop = 1;
+        }
+    }
+    return stop;
+}
+
+/* The main thread's loop: decide, lead or follow, handle signals, report
+ * once a period, until SIGINT or SIGTERM. */
+static void serve(server *srv, int sig_fd)
+{
     const uint64_t period = (uint64_t)llround(srv->o.stats_period * 1e9);
     uint64_t next_report = srv->start_ns + period;
     int stop = 0;
@@ -713,17 +736,8 @@ int main(int argc, char **argv)
     while (!stop) {
         uint64_t now = mono_ns();
         int timeout = now >= next_report ? 0 : (int)((next_report - now + 999999) / 1000000);
-        if (turn(srv, me, sig_fd, timeout)) {
-            struct signalfd_siginfo si;
-            while (read(sig_fd, &si, sizeof si) == (ssize_t)sizeof si) {
-                if (si.ssi_signo == SIGHUP) {
-                    reload(srv);
-                } else {
-                    fprintf(stderr, "sslrl-server: %s: stopping\n", strsignal((int)si.ssi_signo));
-                    stop = 1;
-                }
-            }
-        }
+        if (turn(srv, me, sig_fd, timeout))
+            stop = on_signals(srv, sig_fd);
         now = mono_ns();
         if (now >= next_report) {
             report(srv, srv->o.verbose);
@@ -732,17 +746,21 @@ int main(int argc, char **argv)
                 next_report = now + period;
         }
     }
+}
 
-    /* Let the helpers finish their decisions, then answer what still waits. */
+/* Lets the helpers finish their decisions, answers what still waits,
+ * reports and frees everything. */
+static void stop(server *srv)
+{
     atomic_store(&srv->quit, 1);
     for (int i = 1; i < srv->n_workers; i++)
         wake(&srv->workers[i]);
     for (int i = 1; i < srv->n_workers; i++)
         pthread_join(srv->workers[i].thread, NULL);
-    finish_all(srv, me);
+    finish_all(srv, &srv->workers[0]);
     report(srv, 0);
     srv_counters_print_summary(&srv->counters, (mono_ns() - srv->start_ns) / 1e9, stderr);
-    lcm_unsubscribe(srv->rx, sub);
+    lcm_unsubscribe(srv->rx, srv->sub);
     if (srv->tx != srv->rx)
         lcm_destroy(srv->tx);
     lcm_destroy(srv->rx);
@@ -753,9 +771,32 @@ int main(int argc, char **argv)
     pthread_mutex_destroy(&srv->slots_mu);
     pthread_cond_destroy(&srv->idle_cv);
     pthread_mutex_destroy(&srv->lead_mu);
-    close(sig_fd);
     for (int i = 0; i < srv->n_workers; i++)
         close(srv->workers[i].wake_fd);
     sslrl_world_thread_cleanup();
+}
+
+/* ---- main ------------------------------------------------------------------------ */
+
+int main(int argc, char **argv)
+{
+    static server srv_storage;
+    server *srv = &srv_storage;
+    int rc = parse_args(argc, argv, &srv->o);
+    if (rc)
+        return rc > 0 ? 0 : 2;
+    setvbuf(stderr, NULL, _IOLBF, 0);
+    int sig_fd = block_signals();
+    if (srv->o.rt_priority && set_rt_priority(srv->o.rt_priority) != 0)
+        return 1;
+    if (sig_fd < 0 || make_workers(srv) != 0) {
+        fprintf(stderr, "sslrl-server: signalfd/eventfd: %s\n", strerror(errno));
+        return 1;
+    }
+    if (start(srv) != 0)
+        return 1;
+    serve(srv, sig_fd);
+    stop(srv);
+    close(sig_fd);
     return 0;
 }

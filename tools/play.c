@@ -13,6 +13,7 @@
 #include <time.h>
 
 #include "sslrl/error.h"
+#include "tool_common.h"
 
 #define REPLY_TIMEOUT_NS 500000000ull /* resend a request unanswered this long */
 
@@ -49,6 +50,50 @@ void play_config_default(play_config *c)
     c->attack_sign = 1;
     c->seed_base = SSLRL_TEST_SEED_BASE;
     c->deadline_ms = 16;
+}
+
+int play_option(play_config *c, int opt, const char *arg)
+{
+    long n;
+    switch (opt) {
+    case PLAY_OPT_WEIGHTS: c->weights_dir = arg; return 1;
+    case PLAY_OPT_RQ_URL: c->request_url = arg; return 1;
+    case PLAY_OPT_RP_URL: c->reply_url = arg; return 1;
+    case PLAY_OPT_URL: c->request_url = c->reply_url = arg; return 1;
+    case PLAY_OPT_RQ_CH: c->request_channel = arg; return 1;
+    case PLAY_OPT_RP_CH: c->reply_channel = arg; return 1;
+    case PLAY_OPT_SKILLS:
+        c->n_skills = play_parse_list(arg, 1, 6, c->skills, SSLRL_EXPERIMENT_MAX);
+        if (c->n_skills > 0)
+            return 1;
+        fprintf(stderr, "--skills: expected experiments like 1-6 or 1,3, got '%s'\n", arg);
+        return -1;
+    case PLAY_OPT_SIGN:
+        if (tool_int("--attack-sign", arg, -1, 1, &n) || n == 0)
+            return -1;
+        c->attack_sign = (int)n;
+        return 1;
+    case PLAY_OPT_DEADLINE:
+        return tool_double("--deadline-ms", arg, 1e-3, 1e6, &c->deadline_ms) ? -1 : 1;
+    case PLAY_OPT_SEED: return tool_u64("--seed-base", arg, &c->seed_base) ? -1 : 1;
+    default: return 0;
+    }
+}
+
+void play_usage(FILE *out)
+{
+    fprintf(out,
+            "  --weights DIR          directory of expN.sslrlw (default weights); the episodes\n"
+            "                         run on the world parameters recorded in them\n"
+            "  --request-url URL      (default " SSLRL_DMM_REQUEST_URL ")\n"
+            "  --reply-url URL        (default " SSLRL_DMM_REPLY_URL ")\n"
+            "  --url URL              one URL for both\n"
+            "  --request-channel CH   (default " SSLRL_DMM_REQUEST_CHANNEL ")\n"
+            "  --reply-channel CH     (default " SSLRL_DMM_REPLY_CHANNEL ")\n"
+            "  --skills LIST          experiments, e.g. 1-6 or 1,3 (default 1-6)\n"
+            "  --attack-sign S        +1 (default) or -1: the frame the requests are sent in\n"
+            "  --deadline-ms MS       a round trip over this is a miss (default 16)\n"
+            "  --seed-base N          first test seed (default SSLRL_TEST_SEED_BASE)\n");
 }
 
 int play_parse_list(const char *s, int lo, int hi, int *out, int max)

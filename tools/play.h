@@ -18,6 +18,7 @@
 #include <signal.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <stdio.h>
 
 #include "sslrl/experiment.h"
 #include "sslrl/skill.h"
@@ -41,6 +42,29 @@ typedef struct play_config {
 /* Fills the defaults: the server's URLs and channels, weights/, skills
  * 1-6, +1, SSLRL_TEST_SEED_BASE, 16 ms. */
 void play_config_default(play_config *c);
+
+/* The command-line options of play_config, the same in both programs:
+ * getopt_long codes PLAY_OPT_* (a program numbers its own from
+ * PLAY_OPT_END on), PLAY_LONGOPTS for its struct option table (needs
+ * <getopt.h>), play_usage() for their lines of its --help. */
+enum { PLAY_OPT_WEIGHTS = 256, PLAY_OPT_RQ_URL, PLAY_OPT_RP_URL, PLAY_OPT_URL, PLAY_OPT_RQ_CH,
+       PLAY_OPT_RP_CH, PLAY_OPT_SKILLS, PLAY_OPT_SIGN, PLAY_OPT_DEADLINE, PLAY_OPT_SEED,
+       PLAY_OPT_END };
+#define PLAY_LONGOPTS                                                                         \
+    {"weights", required_argument, 0, PLAY_OPT_WEIGHTS},                                      \
+        {"request-url", required_argument, 0, PLAY_OPT_RQ_URL},                               \
+        {"reply-url", required_argument, 0, PLAY_OPT_RP_URL},                                 \
+        {"url", required_argument, 0, PLAY_OPT_URL},                                          \
+        {"request-channel", required_argument, 0, PLAY_OPT_RQ_CH},                            \
+        {"reply-channel", required_argument, 0, PLAY_OPT_RP_CH},                              \
+        {"skills", required_argument, 0, PLAY_OPT_SKILLS},                                    \
+        {"attack-sign", required_argument, 0, PLAY_OPT_SIGN},                                 \
+        {"deadline-ms", required_argument, 0, PLAY_OPT_DEADLINE},                             \
+        {"seed-base", required_argument, 0, PLAY_OPT_SEED}
+/* Takes option `opt` with argument arg into c: 1 if it is one of
+ * PLAY_OPT_*, -1 if its value is bad (said why), 0 if it is not one. */
+int play_option(play_config *c, int opt, const char *arg);
+void play_usage(FILE *out);
 
 typedef struct play_skill {
     int loaded;

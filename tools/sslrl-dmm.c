@@ -189,61 +189,35 @@ static int run_dmm(play *pl, dmm *d)
 
 static void usage(FILE *out)
 {
+    fprintf(out, "usage: sslrl-dmm [options]\n");
+    play_usage(out);
     fprintf(out,
-            "usage: sslrl-dmm [options]\n"
-            "  --weights DIR          directory of expN.sslrlw (default weights); the episodes\n"
-            "                         run on the world parameters recorded in them\n"
-            "  --request-url URL      (default " SSLRL_DMM_REQUEST_URL ")\n"
-            "  --reply-url URL        (default " SSLRL_DMM_REPLY_URL ")\n"
-            "  --url URL              one URL for both\n"
-            "  --request-channel CH   (default " SSLRL_DMM_REQUEST_CHANNEL ")\n"
-            "  --reply-channel CH     (default " SSLRL_DMM_REPLY_CHANNEL ")\n"
-            "  --skills LIST          experiments, e.g. 1-6 or 1,3 (default 1-6)\n"
             "  --robots N             robots playing at once (default 6)\n"
             "  --rate HZ              requests per second per robot (default 0 = flat out)\n"
             "  --episodes N           test episodes per experiment (default 50)\n"
             "  --verify               check every reply against the local lookahead\n"
-            "  --attack-sign S        +1 (default) or -1: the frame the requests are sent in\n"
-            "  --deadline-ms MS       a round trip over this is a miss (default 16)\n"
-            "  --seed-base N          first test seed (default SSLRL_TEST_SEED_BASE)\n"
             "  --episodes-csv FILE    one line per episode: experiment,index,seed,outcome,steps\n");
 }
 
 /* Returns 0 to run, 1 after --help, -1 on a usage error. */
 static int parse_args(int argc, char **argv, options *o)
 {
-    enum { O_WEIGHTS = 256, O_RQ_URL, O_RP_URL, O_URL, O_RQ_CH, O_RP_CH, O_SKILLS, O_ROBOTS,
-           O_RATE, O_EPISODES, O_VERIFY, O_SIGN, O_DEADLINE, O_SEED, O_EPCSV, O_HELP };
+    enum { O_ROBOTS = PLAY_OPT_END, O_RATE, O_EPISODES, O_VERIFY, O_EPCSV, O_HELP };
     static const struct option longopts[] = {
-        {"weights", required_argument, 0, O_WEIGHTS}, {"request-url", required_argument, 0, O_RQ_URL},
-        {"reply-url", required_argument, 0, O_RP_URL}, {"url", required_argument, 0, O_URL},
-        {"request-channel", required_argument, 0, O_RQ_CH},
-        {"reply-channel", required_argument, 0, O_RP_CH},
-        {"skills", required_argument, 0, O_SKILLS}, {"robots", required_argument, 0, O_ROBOTS},
-        {"rate", required_argument, 0, O_RATE},     {"episodes", required_argument, 0, O_EPISODES},
-        {"verify", no_argument, 0, O_VERIFY},       {"attack-sign", required_argument, 0, O_SIGN},
-        {"deadline-ms", required_argument, 0, O_DEADLINE},
-        {"seed-base", required_argument, 0, O_SEED}, {"episodes-csv", required_argument, 0, O_EPCSV},
-        {"help", no_argument, 0, O_HELP},           {0, 0, 0, 0}};
+        PLAY_LONGOPTS,
+        {"robots", required_argument, 0, O_ROBOTS}, {"rate", required_argument, 0, O_RATE},
+        {"episodes", required_argument, 0, O_EPISODES}, {"verify", no_argument, 0, O_VERIFY},
+        {"episodes-csv", required_argument, 0, O_EPCSV}, {"help", no_argument, 0, O_HELP},
+        {0, 0, 0, 0}};
     memset(o, 0, sizeof *o);
     play_config_default(&o->play);
     o->robots = 6;
     o->episodes = 50;
-    play_config *c = &o->play;
-    long n;
+    long n = 0;
     int opt, bad = 0;
     opterr = 0;
     while (!bad && (opt = getopt_long(argc, argv, "h", longopts, NULL)) != -1) {
         switch (opt) {
-        case O_WEIGHTS: c->weights_dir = optarg; break;
-        case O_RQ_URL: c->request_url = optarg; break;
-        case O_RP_URL: c->reply_url = optarg; break;
-        case O_URL: c->request_url = c->reply_url = optarg; break;
-        case O_RQ_CH: c->request_channel = optarg; break;
-        case O_RP_CH: c->reply_channel = optarg; break;
-        case O_SKILLS:
-            bad = (c->n_skills = play_parse_list(optarg, 1, 6, c->skills, SSLRL_EXPERIMENT_MAX)) < 1;
-            break;
         case O_ROBOTS:
             bad = tool_int("--robots", optarg, 1, PLAY_MAX_ROBOTS, &n);
             o->robots = (int)n;
@@ -253,17 +227,11 @@ static int parse_args(int argc, char **argv, options *o)
             bad = tool_int("--episodes", optarg, 1, 1000000, &n);
             o->episodes = (int)n;
             break;
-        case O_VERIFY: c->local_skills = 1; break;
-        case O_SIGN:
-            bad = tool_int("--attack-sign", optarg, -1, 1, &n) || n == 0;
-            c->attack_sign = (int)n;
-            break;
-        case O_DEADLINE: bad = tool_double("--deadline-ms", optarg, 1e-3, 1e6, &c->deadline_ms); break;
-        case O_SEED: bad = tool_u64("--seed-base", optarg, &c->seed_base); break;
+        case O_VERIFY: o->play.local_skills = 1; break;
         case O_EPCSV: o->episodes_csv = optarg; break;
         case 'h':
         case O_HELP: usage(stdout); return 1;
-        default: bad = 1;
+        default: bad = play_option(&o->play, opt, optarg) <= 0;
         }
     }
     if (bad || optind < argc) {

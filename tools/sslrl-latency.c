@@ -13,6 +13,7 @@
 #include <string.h>
 
 #include "play.h"
+#include "tool_common.h"
 
 typedef struct options {
     play_config play;
@@ -105,6 +106,7 @@ static int run_setting(play *pl, const options *o, int n, int pass)
     if (secs <= 0 || (pass == 0 && o->rate <= 0))
         return 0;
     pl->period_ns = pass ? 0 : (uint64_t)llround(1e9 / o->rate);
+    pl->burst = o->burst;
     play_reset_counters(pl);
     play_start_robots(pl, n);
     uint64_t t0 = play_now_ns();
@@ -136,16 +138,9 @@ static int run_bench(play *pl, const options *o)
 
 static void usage(FILE *out)
 {
+    fprintf(out, "usage: sslrl-latency [options]\n");
+    play_usage(out);
     fprintf(out,
-            "usage: sslrl-latency [options]\n"
-            "  --weights DIR          directory of expN.sslrlw (default weights); the episodes\n"
-            "                         run on the world parameters recorded in them\n"
-            "  --request-url URL      (default " SSLRL_DMM_REQUEST_URL ")\n"
-            "  --reply-url URL        (default " SSLRL_DMM_REPLY_URL ")\n"
-            "  --url URL              one URL for both\n"
-            "  --request-channel CH   (default " SSLRL_DMM_REQUEST_CHANNEL ")\n"
-            "  --reply-channel CH     (default " SSLRL_DMM_REPLY_CHANNEL ")\n"
-            "  --skills LIST          experiments, e.g. 1-6 or 1,3 (default 1-6)\n"
             "  --robots LIST          robot counts (default 1-6)\n"
             "  --rate HZ              requests per second per robot (default 60)\n"
             "  --burst                all robots ask on the same tick (default: spread)\n"
@@ -153,41 +148,24 @@ static void usage(FILE *out)
             "                         the slowest kind of decision (no episodes are played)\n"
             "  --seconds S            seconds per paced setting (default 10)\n"
             "  --flat-seconds S       seconds flat out per robot count (default 3, 0: none)\n"
-            "  --attack-sign S        +1 (default) or -1: the frame the requests are sent in\n"
-            "  --deadline-ms MS       a round trip over this is a miss (default 16)\n"
             "  --rt-priority P        run this DMM SCHED_FIFO at priority P (root)\n"
             "  --csv FILE             every round trip: pacing,robots,robot,status,rtt_us,\n"
             "                         queue_us,compute_us\n"
             "LCM alone: run sslrl-echo instead of sslrl-server (docs/BENCHMARKS.md).\n");
 }
 
-static int number(const char *s, double lo, double hi, double *out)
-{
-    char *end;
-    double v = strtod(s, &end);
-    if (end == s || *end || !(v >= lo && v <= hi))
-        return -1;
-    *out = v;
-    return 0;
-}
 
 /* Returns 0 to run, 1 after --help, -1 on a usage error. */
 static int parse_args(int argc, char **argv, options *o)
 {
-    enum { O_WEIGHTS = 256, O_RQ_URL, O_RP_URL, O_URL, O_RQ_CH, O_RP_CH, O_SKILLS, O_ROBOTS,
-           O_RATE, O_BURST, O_KICKER, O_SECONDS, O_FLAT, O_SIGN, O_DEADLINE, O_RT, O_CSV,
+    enum { O_ROBOTS = PLAY_OPT_END, O_RATE, O_BURST, O_KICKER, O_SECONDS, O_FLAT, O_RT, O_CSV,
            O_HELP };
     static const struct option longopts[] = {
-        {"weights", required_argument, 0, O_WEIGHTS}, {"request-url", required_argument, 0, O_RQ_URL},
-        {"reply-url", required_argument, 0, O_RP_URL}, {"url", required_argument, 0, O_URL},
-        {"request-channel", required_argument, 0, O_RQ_CH},
-        {"reply-channel", required_argument, 0, O_RP_CH},
-        {"skills", required_argument, 0, O_SKILLS}, {"robots", required_argument, 0, O_ROBOTS},
-        {"rate", required_argument, 0, O_RATE},     {"burst", no_argument, 0, O_BURST},
-        {"kicker", no_argument, 0, O_KICKER},       {"seconds", required_argument, 0, O_SECONDS},
+        PLAY_LONGOPTS,
+        {"robots", required_argument, 0, O_ROBOTS}, {"rate", required_argument, 0, O_RATE},
+        {"burst", no_argument, 0, O_BURST},         {"kicker", no_argument, 0, O_KICKER},
+        {"seconds", required_argument, 0, O_SECONDS},
         {"flat-seconds", required_argument, 0, O_FLAT},
-        {"attack-sign", required_argument, 0, O_SIGN},
-        {"deadline-ms", required_argument, 0, O_DEADLINE},
         {"rt-priority", required_argument, 0, O_RT}, {"csv", required_argument, 0, O_CSV},
         {"help", no_argument, 0, O_HELP},           {0, 0, 0, 0}};
     memset(o, 0, sizeof *o);
@@ -196,43 +174,28 @@ static int parse_args(int argc, char **argv, options *o)
     o->seconds = 10;
     o->flat_seconds = 3;
     o->n_robot_settings = play_parse_list("1-6", 1, PLAY_MAX_ROBOTS, o->robots, PLAY_MAX_ROBOTS);
-    play_config *c = &o->play;
-    double v;
+    long n = 0;
     int opt, bad = 0;
     opterr = 0;
     while (!bad && (opt = getopt_long(argc, argv, "h", longopts, NULL)) != -1) {
         switch (opt) {
-        case O_WEIGHTS: c->weights_dir = optarg; break;
-        case O_RQ_URL: c->request_url = optarg; break;
-        case O_RP_URL: c->reply_url = optarg; break;
-        case O_URL: c->request_url = c->reply_url = optarg; break;
-        case O_RQ_CH: c->request_channel = optarg; break;
-        case O_RP_CH: c->reply_channel = optarg; break;
-        case O_SKILLS:
-            bad = (c->n_skills = play_parse_list(optarg, 1, 6, c->skills, SSLRL_EXPERIMENT_MAX)) < 1;
-            break;
         case O_ROBOTS:
             bad = (o->n_robot_settings = play_parse_list(optarg, 1, PLAY_MAX_ROBOTS, o->robots,
                                                          PLAY_MAX_ROBOTS)) < 1;
             break;
-        case O_RATE: bad = number(optarg, 0, 10000, &o->rate); break;
+        case O_RATE: bad = tool_double("--rate", optarg, 0, 10000, &o->rate); break;
         case O_BURST: o->burst = 1; break;
         case O_KICKER: o->kicker = 1; break;
-        case O_SECONDS: bad = number(optarg, 0, 86400, &o->seconds); break;
-        case O_FLAT: bad = number(optarg, 0, 86400, &o->flat_seconds); break;
-        case O_SIGN:
-            bad = number(optarg, -1, 1, &v) || (v != 1 && v != -1);
-            c->attack_sign = (int)v;
-            break;
-        case O_DEADLINE: bad = number(optarg, 1e-3, 1e6, &c->deadline_ms); break;
+        case O_SECONDS: bad = tool_double("--seconds", optarg, 0, 86400, &o->seconds); break;
+        case O_FLAT: bad = tool_double("--flat-seconds", optarg, 0, 86400, &o->flat_seconds); break;
         case O_RT:
-            bad = number(optarg, 1, 99, &v) || v != floor(v);
-            o->rt_priority = (int)v;
+            bad = tool_int("--rt-priority", optarg, 1, 99, &n);
+            o->rt_priority = (int)n;
             break;
         case O_CSV: o->csv = optarg; break;
         case 'h':
         case O_HELP: usage(stdout); return 1;
-        default: bad = 1;
+        default: bad = play_option(&o->play, opt, optarg) <= 0;
         }
     }
     if (bad || optind < argc) {

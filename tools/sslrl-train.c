@@ -310,16 +310,24 @@ static int parse_hidden(const char *arg, int *sizes, int *n)
     return *n > 0 ? 0 : -1;
 }
 
-int main(int argc, char **argv)
+/* ---- the command line ------------------------------------------------------------ */
+
+typedef struct options {
+    long exp_id, episodes, epochs, replay, tests, guide_episodes, sweeps, threads, n_sample;
+    long select_n, select_every;
+    uint64_t seed;
+    double gamma, eps0, eps1, lr, init_value, guide0, l2;
+    int hidden[SSLRL_MLP_MAX_LAYERS], n_hidden;
+    const char *curve_path, *out_path, *init_path;
+    sslrl_field_preset preset;
+    sslrl_robot_model robot;
+    int quiet;
+    char default_out[64];
+} options;
+
+/* Returns 0 to train, 1 after --help, 2 on a usage error (said why). */
+static int parse_args(int argc, char **argv, options *o)
 {
-    long exp_id = 0, episodes = 100, epochs = 200, replay = 0, tests = 5;
-    uint64_t seed = 1;
-    double gamma = 0.98, eps0 = 0.1, eps1 = 0.01, lr = 0.003, init_value = 0.05, guide0 = 0, l2 = 0;
-    long guide_episodes = 0, sweeps = 0, threads = 2, n_sample = 0, select_n = 0, select_every = 3;
-    int hidden[SSLRL_MLP_MAX_LAYERS], n_hidden = 2;
-    hidden[0] = hidden[1] = 32;
-    const char *curve_path = NULL, *out_path = NULL, *field_name = "paper", *robot_name = "paper", *init_path = NULL;
-    int quiet = 0;
     enum { O_HIDDEN = 256, O_GAMMA, O_EPS, O_EPSMIN, O_LR, O_EPOCHS, O_REPLAY, O_TESTS, O_CURVE, O_FIELD, O_INIT, O_GUIDE, O_GUIDE_EPS, O_SWEEPS, O_THREADS, O_SAMPLE, O_L2, O_SELECT, O_SELECT_EVERY, O_INIT_FROM, O_ROBOT };
     static const struct option longopts[] = {
         {"experiment", required_argument, 0, 'e'}, {"episodes", required_argument, 0, 'n'},
@@ -336,257 +344,354 @@ int main(int argc, char **argv)
         {"init", required_argument, 0, O_INIT_FROM},  {"out", required_argument, 0, 'o'},
         {"quiet", no_argument, 0, 'q'},            {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0}};
+    memset(o, 0, sizeof *o);
+    o->episodes = 100;
+    o->epochs = 200;
+    o->tests = 5;
+    o->seed = 1;
+    o->gamma = 0.98;
+    o->eps0 = 0.1;
+    o->eps1 = 0.01;
+    o->lr = 0.003;
+    o->init_value = 0.05;
+    o->threads = 2;
+    o->select_every = 3;
+    o->n_hidden = 2;
+    o->hidden[0] = o->hidden[1] = 32;
+    const char *field_name = "paper", *robot_name = "paper";
     int c, bad = 0;
     while ((c = getopt_long(argc, argv, "e:n:s:o:qh", longopts, NULL)) != -1) {
         switch (c) {
-        case 'e': bad |= tool_int("--experiment", optarg, 1, 6, &exp_id); break;
-        case 'n': bad |= tool_int("--episodes", optarg, 1, 1000000, &episodes); break;
-        case 's': bad |= tool_u64("--seed", optarg, &seed); break;
+        case 'e': bad |= tool_int("--experiment", optarg, 1, 6, &o->exp_id); break;
+        case 'n': bad |= tool_int("--episodes", optarg, 1, 1000000, &o->episodes); break;
+        case 's': bad |= tool_u64("--seed", optarg, &o->seed); break;
         case O_HIDDEN:
-            if (parse_hidden(optarg, hidden, &n_hidden)) {
+            if (parse_hidden(optarg, o->hidden, &o->n_hidden)) {
                 fprintf(stderr, "--hidden: expected sizes like 32,32 (1-%d each, at most %d layers)\n",
                         SSLRL_MLP_MAX_WIDTH, SSLRL_MLP_MAX_LAYERS - 2);
                 bad = 1;
             }
             break;
-        case O_GAMMA: bad |= tool_double("--gamma", optarg, 1e-6, 1.0, &gamma); break;
-        case O_EPS: bad |= tool_double("--epsilon", optarg, 0.0, 1.0, &eps0); break;
-        case O_EPSMIN: bad |= tool_double("--epsilon-min", optarg, 0.0, 1.0, &eps1); break;
-        case O_LR: bad |= tool_double("--lr", optarg, 1e-9, 10.0, &lr); break;
-        case O_EPOCHS: bad |= tool_int("--epochs", optarg, 0, 1000000, &epochs); break;
-        case O_REPLAY: bad |= tool_int("--replay", optarg, 0, 100000000, &replay); break;
-        case O_TESTS: bad |= tool_int("--tests", optarg, 0, 1000, &tests); break;
-        case O_CURVE: curve_path = optarg; break;
+        case O_GAMMA: bad |= tool_double("--gamma", optarg, 1e-6, 1.0, &o->gamma); break;
+        case O_EPS: bad |= tool_double("--epsilon", optarg, 0.0, 1.0, &o->eps0); break;
+        case O_EPSMIN: bad |= tool_double("--epsilon-min", optarg, 0.0, 1.0, &o->eps1); break;
+        case O_LR: bad |= tool_double("--lr", optarg, 1e-9, 10.0, &o->lr); break;
+        case O_EPOCHS: bad |= tool_int("--epochs", optarg, 0, 1000000, &o->epochs); break;
+        case O_REPLAY: bad |= tool_int("--replay", optarg, 0, 100000000, &o->replay); break;
+        case O_TESTS: bad |= tool_int("--tests", optarg, 0, 1000, &o->tests); break;
+        case O_CURVE: o->curve_path = optarg; break;
         case O_FIELD: field_name = optarg; break;
         case O_ROBOT: robot_name = optarg; break;
-        case O_GUIDE: bad |= tool_double("--guide", optarg, 0.0, 1.0, &guide0); break;
-        case O_GUIDE_EPS: bad |= tool_int("--guide-episodes", optarg, 0, 1000000, &guide_episodes); break;
-        case O_SWEEPS: bad |= tool_int("--sweeps", optarg, 0, 1000, &sweeps); break;
-        case O_THREADS: bad |= tool_int("--threads", optarg, 1, 16, &threads); break;
-        case O_INIT_FROM: init_path = optarg; break;
-        case O_SELECT: bad |= tool_int("--select", optarg, 0, 100000, &select_n); break;
-        case O_SELECT_EVERY: bad |= tool_int("--select-every", optarg, 1, 100000, &select_every); break;
-        case O_L2: bad |= tool_double("--l2", optarg, 0.0, 1.0, &l2); break;
-        case O_SAMPLE: bad |= tool_int("--sample", optarg, 0, 10000000, &n_sample); break;
-        case O_INIT: bad |= tool_double("--init-value", optarg, 0.0, 0.999, &init_value); break;
-        case 'o': out_path = optarg; break;
-        case 'q': quiet = 1; break;
-        case 'h': usage(stdout); return 0;
+        case O_GUIDE: bad |= tool_double("--guide", optarg, 0.0, 1.0, &o->guide0); break;
+        case O_GUIDE_EPS: bad |= tool_int("--guide-episodes", optarg, 0, 1000000, &o->guide_episodes); break;
+        case O_SWEEPS: bad |= tool_int("--sweeps", optarg, 0, 1000, &o->sweeps); break;
+        case O_THREADS: bad |= tool_int("--threads", optarg, 1, 16, &o->threads); break;
+        case O_INIT_FROM: o->init_path = optarg; break;
+        case O_SELECT: bad |= tool_int("--select", optarg, 0, 100000, &o->select_n); break;
+        case O_SELECT_EVERY: bad |= tool_int("--select-every", optarg, 1, 100000, &o->select_every); break;
+        case O_L2: bad |= tool_double("--l2", optarg, 0.0, 1.0, &o->l2); break;
+        case O_SAMPLE: bad |= tool_int("--sample", optarg, 0, 10000000, &o->n_sample); break;
+        case O_INIT: bad |= tool_double("--init-value", optarg, 0.0, 0.999, &o->init_value); break;
+        case 'o': o->out_path = optarg; break;
+        case 'q': o->quiet = 1; break;
+        case 'h': usage(stdout); return 1;
         default: bad = 1;
         }
     }
-    if (bad || optind != argc || exp_id == 0) {
-        if (!bad && exp_id == 0)
+    if (bad || optind != argc || o->exp_id == 0) {
+        if (!bad && o->exp_id == 0)
             fprintf(stderr, "sslrl-train: --experiment is required\n");
         usage(stderr);
         return 2;
     }
-    if (n_sample > 0 && sweeps == 0)
-        sweeps = 1; /* a fixed sample needs its targets refreshed */
-    sslrl_field_preset preset;
-    if (sslrl_field_preset_parse(field_name, &preset) != SSLRL_OK) {
+    if (o->n_sample > 0 && o->sweeps == 0)
+        o->sweeps = 1; /* a fixed sample needs its targets refreshed */
+    if (sslrl_field_preset_parse(field_name, &o->preset) != SSLRL_OK) {
         fprintf(stderr, "--field: unknown field '%s' (paper, divb, diva)\n", field_name);
         return 2;
     }
-    sslrl_robot_model robot;
-    if (sslrl_robot_model_parse(robot_name, &robot) != SSLRL_OK) {
+    if (sslrl_robot_model_parse(robot_name, &o->robot) != SSLRL_OK) {
         fprintf(stderr, "--robot: unknown robot model '%s' (paper, ssl)\n", robot_name);
         return 2;
     }
-    char default_out[64];
-    if (!out_path) {
-        snprintf(default_out, sizeof default_out, "weights/exp%ld.sslrlw", exp_id);
-        out_path = default_out;
+    if (!o->out_path) {
+        snprintf(o->default_out, sizeof o->default_out, "weights/exp%ld.sslrlw", o->exp_id);
+        o->out_path = o->default_out;
     }
+    return 0;
+}
 
+/* ---- a training run ------------------------------------------------------------------ */
+
+enum { WINDOW = 100 }; /* the running success rate is over this many test episodes */
+
+typedef struct trainer {
+    const options *o;
     sslrl_world_params p;
-    sslrl_world_params_init(&p, preset, robot);
     sslrl_experiment e;
-    sslrl_experiment_for_world((int)exp_id, &p, &e);
+    sslrl_skill *k;        /* the agent; its net is the one trained */
+    sslrl_mlp *net;        /* sslrl_skill_mlp(k) */
+    sslrl_mlp *best;       /* --select: the net of the best validation so far */
+    int best_goals;
+    long best_round;
+    sslrl_skill *workers[16];
+    FILE *curve;
+    sslrl_mlp_train_opts opts;
+    sslrl_rng rng;
+    dataset ds;
+    unsigned char window[WINDOW];
+    int win_n, win_pos, win_goals;
+    double t0;
+} trainer;
+
+/* A new net (or the --init one) for the run's experiment, as its skill. */
+static int make_agent(trainer *t)
+{
+    const options *o = t->o;
     int sizes[SSLRL_MLP_MAX_LAYERS], n_sizes = 0;
-    sizes[n_sizes++] = e.n_features;
-    for (int i = 0; i < n_hidden; i++)
-        sizes[n_sizes++] = hidden[i];
+    sizes[n_sizes++] = t->e.n_features;
+    for (int i = 0; i < o->n_hidden; i++)
+        sizes[n_sizes++] = o->hidden[i];
     sizes[n_sizes++] = 1;
     sslrl_mlp *net = NULL;
-    sslrl_skill *k = NULL;
-    int rc = sslrl_mlp_create(n_sizes, sizes, 1, seed, &net);
+    int rc = sslrl_mlp_create(n_sizes, sizes, 1, o->seed, &net);
     if (rc == SSLRL_OK) {
         double off[SSLRL_MAX_FEATURES], sc[SSLRL_MAX_FEATURES];
-        sslrl_experiment_normalisation(&e, off, sc);
+        sslrl_experiment_normalisation(&t->e, off, sc);
         rc = sslrl_mlp_set_normalisation(net, off, sc);
     }
-    if (rc == SSLRL_OK && init_value > 0 && !init_path) /* the output bias: V starts near init_value */
-        sslrl_mlp_params(net)[sslrl_mlp_n_params(net) - 1] = log(init_value / (1 - init_value));
-    if (rc == SSLRL_OK && init_path && warm_start(net, init_path) != 0)
-        return 1;
+    if (rc == SSLRL_OK && o->init_value > 0 && !o->init_path) /* the output bias: V starts near init_value */
+        sslrl_mlp_params(net)[sslrl_mlp_n_params(net) - 1] = log(o->init_value / (1 - o->init_value));
+    if (rc == SSLRL_OK && o->init_path && warm_start(net, o->init_path) != 0) {
+        sslrl_mlp_destroy(net);
+        return -1;
+    }
     if (rc == SSLRL_OK)
-        rc = sslrl_skill_create(&e, &p, net, gamma, &k);
+        rc = sslrl_skill_create(&t->e, &t->p, net, o->gamma, &t->k);
     sslrl_mlp_destroy(net);
     if (rc != SSLRL_OK) {
         fprintf(stderr, "sslrl-train: cannot set up: %s\n", sslrl_strerror(rc));
-        return 1;
+        return -1;
     }
-    net = sslrl_skill_mlp(k);
-    sslrl_mlp *best = NULL;
-    if (select_n > 0 && sslrl_mlp_clone(net, &best) != SSLRL_OK) {
+    t->net = sslrl_skill_mlp(t->k);
+    return 0;
+}
+
+/* The agent, the sweep workers, the curve file and the fixed sample.
+ * Returns 0 or -1 (said why). */
+static int setup(trainer *t)
+{
+    const options *o = t->o;
+    sslrl_world_params_init(&t->p, o->preset, o->robot);
+    sslrl_experiment_for_world((int)o->exp_id, &t->p, &t->e);
+    if (make_agent(t) != 0)
+        return -1;
+    if (o->select_n > 0 && sslrl_mlp_clone(t->net, &t->best) != SSLRL_OK) {
         fprintf(stderr, "sslrl-train: out of memory\n");
-        return 1;
+        return -1;
     }
-    int best_goals = -1;
-    long best_round = 0;
-    sslrl_skill *workers[16] = {0};
-    for (long w = 0; w < threads && sweeps > 0; w++) {
-        if ((rc = sslrl_skill_create(&e, &p, net, gamma, &workers[w])) != SSLRL_OK) {
-            fprintf(stderr, "sslrl-train: cannot set up: %s\n", sslrl_strerror(rc));
-            return 1;
-        }
-    }
-    FILE *curve = NULL;
-    if (curve_path) {
-        curve = fopen(curve_path, "w");
-        if (!curve) {
-            fprintf(stderr, "sslrl-train: cannot write %s: %s\n", curve_path, strerror(errno));
-            return 1;
-        }
-        fprintf(curve, "episode,steps,outcome,cost,loss,test_goals,tests,running_rate,epsilon,elapsed_s\n");
-    }
-    sslrl_mlp_train_opts opts;
-    sslrl_mlp_train_opts_default(&opts);
-    opts.epochs = (int)epochs;
-    opts.lr = lr;
-    opts.l2 = l2;
-    sslrl_rng rng;
-    sslrl_rng_seed(&rng, seed ^ 0x5EED5EEDull);
-    dataset ds = {.nf = e.n_features, .e = &e, .p = &p};
-    enum { WINDOW = 100 };
-    unsigned char window[WINDOW];
-    int win_n = 0, win_pos = 0, win_goals = 0;
-    double t0 = tool_now();
-    if (!quiet)
-        fprintf(stderr, "sslrl-train: experiment %ld, %ld episodes, seed %llu, %d actions\n", exp_id,
-                episodes, (unsigned long long)seed, e.n_actions);
-    if (n_sample > 0) {
-        sslrl_rng srng;
-        sslrl_rng_seed(&srng, seed ^ 0xA5A5A5A5ull);
-        for (long i = 0; i < n_sample; i++) {
-            sslrl_state st;
-            sample_state(&e, &p, &srng, i, &st);
-            if (ds_push(&ds, &st, 0.0) != 0) {
-                fprintf(stderr, "sslrl-train: out of memory\n");
-                return 1;
-            }
-        }
-    }
-    for (long ep = init_path && select_n > 0 ? -1 : 0; ep < episodes; ep++) {
-        if (ep < 0) { /* round 0: the warm start as it is */
-            best_goals = validation_goals(k, select_n);
-            sslrl_mlp_copy_params(best, net);
-            if (!quiet)
-                fprintf(stderr, "  validation of the starting net: %d/%ld goals\n", best_goals, select_n);
-            continue;
-        }
-        double eps = episodes > 1 ? eps0 + (eps1 - eps0) * (double)ep / (double)(episodes - 1) : eps0;
-        if (replay == 0)
-            ds.n = (int)n_sample;
-        sslrl_state fin;
-        int steps;
-        double guide = guide_episodes > 0 && ep < guide_episodes
-                           ? guide0 * (1.0 - (double)ep / (double)guide_episodes) : 0.0;
-        rc = train_episode(k, &ds, tool_train_seed(seed, (uint64_t)ep), eps, guide, &rng, &fin, &steps);
+    t->best_goals = -1;
+    for (long w = 0; w < o->threads && o->sweeps > 0; w++) {
+        int rc = sslrl_skill_create(&t->e, &t->p, t->net, o->gamma, &t->workers[w]);
         if (rc != SSLRL_OK) {
-            fprintf(stderr, "sslrl-train: episode %ld failed: %s\n", ep + 1, sslrl_strerror(rc));
-            return 1;
+            fprintf(stderr, "sslrl-train: cannot set up: %s\n", sslrl_strerror(rc));
+            return -1;
         }
-        if (replay > 0)
-            ds_keep_last(&ds, (int)n_sample, (int)replay);
-        double loss = 0;
-        for (long sw = 0; sw <= sweeps && ds.n > 0 && epochs > 0; sw++) {
-            if (sw > 0 && (rc = sweep(workers, (int)threads, net, &ds)) != SSLRL_OK) {
-                fprintf(stderr, "sslrl-train: sweep failed: %s\n", sslrl_strerror(rc));
-                return 1;
-            }
-            if ((rc = sslrl_mlp_train(net, ds.X, ds.t, ds.n, &opts, &loss)) != SSLRL_OK) {
-                fprintf(stderr, "sslrl-train: training failed: %s\n", sslrl_strerror(rc));
-                return 1;
-            }
-        }
-        int goals = 0;
-        for (long i = 0; i < tests; i++) {
-            sslrl_state tf;
-            int ts;
-            sslrl_skill_play(k, TOOL_CURVE_SEED_BASE + (uint64_t)(ep * tests + i), 0, NULL, NULL, NULL, &tf, &ts);
-            int g = tf.outcome == SSLRL_OUTCOME_GOAL;
-            goals += g;
-            if (win_n == WINDOW)
-                win_goals -= window[win_pos];
-            else
-                win_n++;
-            window[win_pos] = (unsigned char)g;
-            win_goals += g;
-            win_pos = (win_pos + 1) % WINDOW;
-        }
-        double rate = win_n ? (double)win_goals / win_n : 0;
-        if (select_n > 0 && ((ep + 1) % select_every == 0 || ep + 1 == episodes)) {
-            /* Model selection on validation episodes (never the test seeds). */
-            int vg = validation_goals(k, select_n);
-            if (vg >= best_goals) {
-                best_goals = vg;
-                best_round = ep + 1;
-                sslrl_mlp_copy_params(best, net);
-            }
-            if (!quiet)
-                fprintf(stderr, "  validation after round %ld: %d/%ld goals (best %d, round %ld)\n", ep + 1, vg,
-                        select_n, best_goals, best_round);
-        }
-        double cost = 0.01 * (steps - 1) + sslrl_experiment_cost((sslrl_outcome)fin.outcome);
-        double el = tool_now() - t0;
-        if (!quiet)
-            fprintf(stderr, "ep %4ld/%ld  steps %3d  %-9s  cost %.2f  loss %.2e  tests %d/%ld  running %5.1f%%  eps %.3f  %6.1f s\n",
-                    ep + 1, episodes, steps, sslrl_outcome_name((sslrl_outcome)fin.outcome), cost, loss,
-                    goals, tests, 100 * rate, eps, el);
-        if (curve)
-            fprintf(curve, "%ld,%d,%s,%.4f,%.6e,%d,%ld,%.4f,%.4f,%.2f\n", ep + 1, steps,
-                    sslrl_outcome_name((sslrl_outcome)fin.outcome), cost, loss, goals, tests, rate, eps, el);
     }
-    if (curve && fclose(curve) != 0) {
-        fprintf(stderr, "sslrl-train: cannot write %s\n", curve_path);
-        return 1;
+    if (o->curve_path) {
+        if (!(t->curve = fopen(o->curve_path, "w"))) {
+            fprintf(stderr, "sslrl-train: cannot write %s: %s\n", o->curve_path, strerror(errno));
+            return -1;
+        }
+        fprintf(t->curve, "episode,steps,outcome,cost,loss,test_goals,tests,running_rate,epsilon,elapsed_s\n");
     }
+    sslrl_mlp_train_opts_default(&t->opts);
+    t->opts.epochs = (int)o->epochs;
+    t->opts.lr = o->lr;
+    t->opts.l2 = o->l2;
+    sslrl_rng_seed(&t->rng, o->seed ^ 0x5EED5EEDull);
+    t->ds = (dataset){.nf = t->e.n_features, .e = &t->e, .p = &t->p};
+    t->t0 = tool_now();
+    if (!o->quiet)
+        fprintf(stderr, "sslrl-train: experiment %ld, %ld episodes, seed %llu, %d actions\n", o->exp_id,
+                o->episodes, (unsigned long long)o->seed, t->e.n_actions);
+    sslrl_rng srng;
+    sslrl_rng_seed(&srng, o->seed ^ 0xA5A5A5A5ull);
+    for (long i = 0; i < o->n_sample; i++) {
+        sslrl_state st;
+        sample_state(&t->e, &t->p, &srng, i, &st);
+        if (ds_push(&t->ds, &st, 0.0) != 0) {
+            fprintf(stderr, "sslrl-train: out of memory\n");
+            return -1;
+        }
+    }
+    return 0;
+}
+
+/* Trains the net on the training set (and sweeps). Returns 0 or -1. */
+static int fit(trainer *t, double *loss)
+{
+    const options *o = t->o;
+    *loss = 0;
+    for (long sw = 0; sw <= o->sweeps && t->ds.n > 0 && o->epochs > 0; sw++) {
+        int rc;
+        if (sw > 0 && (rc = sweep(t->workers, (int)o->threads, t->net, &t->ds)) != SSLRL_OK) {
+            fprintf(stderr, "sslrl-train: sweep failed: %s\n", sslrl_strerror(rc));
+            return -1;
+        }
+        if ((rc = sslrl_mlp_train(t->net, t->ds.X, t->ds.t, t->ds.n, &t->opts, loss)) != SSLRL_OK) {
+            fprintf(stderr, "sslrl-train: training failed: %s\n", sslrl_strerror(rc));
+            return -1;
+        }
+    }
+    return 0;
+}
+
+/* The learning curve's test episodes after round ep; returns the goals. */
+static int curve_tests(trainer *t, long ep)
+{
+    int goals = 0;
+    for (long i = 0; i < t->o->tests; i++) {
+        sslrl_state tf;
+        int ts;
+        sslrl_skill_play(t->k, TOOL_CURVE_SEED_BASE + (uint64_t)(ep * t->o->tests + i), 0, NULL, NULL,
+                         NULL, &tf, &ts);
+        int g = tf.outcome == SSLRL_OUTCOME_GOAL;
+        goals += g;
+        if (t->win_n == WINDOW)
+            t->win_goals -= t->window[t->win_pos];
+        else
+            t->win_n++;
+        t->window[t->win_pos] = (unsigned char)g;
+        t->win_goals += g;
+        t->win_pos = (t->win_pos + 1) % WINDOW;
+    }
+    return goals;
+}
+
+/* --select: model selection on validation episodes (never the test seeds). */
+static void select_round(trainer *t, long ep)
+{
+    const options *o = t->o;
+    if (o->select_n <= 0 || ((ep + 1) % o->select_every != 0 && ep + 1 != o->episodes))
+        return;
+    int vg = validation_goals(t->k, o->select_n);
+    if (vg >= t->best_goals) {
+        t->best_goals = vg;
+        t->best_round = ep + 1;
+        sslrl_mlp_copy_params(t->best, t->net);
+    }
+    if (!o->quiet)
+        fprintf(stderr, "  validation after round %ld: %d/%ld goals (best %d, round %ld)\n", ep + 1, vg,
+                o->select_n, t->best_goals, t->best_round);
+}
+
+/* Round ep: one episode, training, the curve's tests, selection, the log
+ * line. Round -1 (--init with --select) only judges the starting net.
+ * Returns 0 or -1. */
+static int train_round(trainer *t, long ep)
+{
+    const options *o = t->o;
+    if (ep < 0) {
+        t->best_goals = validation_goals(t->k, o->select_n);
+        sslrl_mlp_copy_params(t->best, t->net);
+        if (!o->quiet)
+            fprintf(stderr, "  validation of the starting net: %d/%ld goals\n", t->best_goals, o->select_n);
+        return 0;
+    }
+    double eps = o->episodes > 1 ? o->eps0 + (o->eps1 - o->eps0) * (double)ep / (double)(o->episodes - 1) : o->eps0;
+    if (o->replay == 0)
+        t->ds.n = (int)o->n_sample;
+    sslrl_state fin;
+    int steps;
+    double guide = o->guide_episodes > 0 && ep < o->guide_episodes
+                       ? o->guide0 * (1.0 - (double)ep / (double)o->guide_episodes) : 0.0;
+    int rc = train_episode(t->k, &t->ds, tool_train_seed(o->seed, (uint64_t)ep), eps, guide, &t->rng, &fin,
+                           &steps);
+    if (rc != SSLRL_OK) {
+        fprintf(stderr, "sslrl-train: episode %ld failed: %s\n", ep + 1, sslrl_strerror(rc));
+        return -1;
+    }
+    if (o->replay > 0)
+        ds_keep_last(&t->ds, (int)o->n_sample, (int)o->replay);
+    double loss;
+    if (fit(t, &loss) != 0)
+        return -1;
+    int goals = curve_tests(t, ep);
+    double rate = t->win_n ? (double)t->win_goals / t->win_n : 0;
+    select_round(t, ep);
+    double cost = 0.01 * (steps - 1) + sslrl_experiment_cost((sslrl_outcome)fin.outcome);
+    double el = tool_now() - t->t0;
+    const char *outcome = sslrl_outcome_name((sslrl_outcome)fin.outcome);
+    if (!o->quiet)
+        fprintf(stderr, "ep %4ld/%ld  steps %3d  %-9s  cost %.2f  loss %.2e  tests %d/%ld  running %5.1f%%  eps %.3f  %6.1f s\n",
+                ep + 1, o->episodes, steps, outcome, cost, loss, goals, o->tests, 100 * rate, eps, el);
+    if (t->curve)
+        fprintf(t->curve, "%ld,%d,%s,%.4f,%.6e,%d,%ld,%.4f,%.4f,%.2f\n", ep + 1, steps, outcome, cost, loss,
+                goals, o->tests, rate, eps, el);
+    return 0;
+}
+
+/* Writes the weights file (the best net with --select) with the run's
+ * world and hyperparameters. Returns 0 or -1. */
+static int save(trainer *t)
+{
+    const options *o = t->o;
+    if (t->curve && fclose(t->curve) != 0) {
+        t->curve = NULL;
+        fprintf(stderr, "sslrl-train: cannot write %s\n", o->curve_path);
+        return -1;
+    }
+    t->curve = NULL;
     sslrl_weights_meta meta;
     memset(&meta, 0, sizeof meta);
-    meta.experiment = (int)exp_id;
-    meta.world = p;
-    meta.train.seed = seed;
-    meta.train.episodes = (int)episodes;
-    meta.train.epochs = (int)epochs;
-    meta.train.gamma = gamma;
-    meta.train.epsilon = eps0;
-    meta.train.epsilon_min = eps1;
-    meta.train.lr = lr;
-    meta.train.replay = (int)replay;
-    meta.train.sample = (int)n_sample;
-    meta.train.sweeps = (int)sweeps;
-    meta.train.guide_episodes = (int)guide_episodes;
-    meta.train.tests = (int)tests;
-    meta.train.l2 = l2;
-    meta.train.init_value = init_value;
-    meta.train.guide = guide0;
-    if (select_n > 0)
-        fprintf(stderr, "sslrl-train: keeping the net of round %ld (%d/%ld validation goals)\n", best_round,
-                best_goals, select_n);
-    rc = sslrl_weights_save(out_path, select_n > 0 ? best : net, &meta);
+    meta.experiment = (int)o->exp_id;
+    meta.world = t->p;
+    meta.train = (sslrl_train_meta){.seed = o->seed, .episodes = (int)o->episodes,
+                                    .epochs = (int)o->epochs, .gamma = o->gamma, .epsilon = o->eps0,
+                                    .epsilon_min = o->eps1, .lr = o->lr, .replay = (int)o->replay,
+                                    .sample = (int)o->n_sample, .sweeps = (int)o->sweeps,
+                                    .guide_episodes = (int)o->guide_episodes, .tests = (int)o->tests,
+                                    .l2 = o->l2, .init_value = o->init_value, .guide = o->guide0};
+    if (o->select_n > 0)
+        fprintf(stderr, "sslrl-train: keeping the net of round %ld (%d/%ld validation goals)\n", t->best_round,
+                t->best_goals, o->select_n);
+    int rc = sslrl_weights_save(o->out_path, o->select_n > 0 ? t->best : t->net, &meta);
     if (rc != SSLRL_OK) {
-        fprintf(stderr, "sslrl-train: cannot write %s: %s\n", out_path, sslrl_strerror(rc));
-        return 1;
+        fprintf(stderr, "sslrl-train: cannot write %s: %s\n", o->out_path, sslrl_strerror(rc));
+        return -1;
     }
-    fprintf(stderr, "sslrl-train: wrote %s after %ld episodes in %.1f s\n", out_path, episodes, tool_now() - t0);
-    free(ds.X);
-    free(ds.t);
-    free(ds.s);
-    sslrl_mlp_destroy(best);
-    for (long w = 0; w < threads; w++)
-        sslrl_skill_destroy(workers[w]);
-    sslrl_skill_destroy(k);
+    fprintf(stderr, "sslrl-train: wrote %s after %ld episodes in %.1f s\n", o->out_path, o->episodes,
+            tool_now() - t->t0);
     return 0;
+}
+
+static void teardown(trainer *t)
+{
+    if (t->curve)
+        fclose(t->curve);
+    free(t->ds.X);
+    free(t->ds.t);
+    free(t->ds.s);
+    sslrl_mlp_destroy(t->best);
+    for (long w = 0; w < t->o->threads; w++)
+        sslrl_skill_destroy(t->workers[w]);
+    sslrl_skill_destroy(t->k);
+}
+
+int main(int argc, char **argv)
+{
+    static options o;
+    static trainer t;
+    int rc = parse_args(argc, argv, &o);
+    if (rc)
+        return rc == 1 ? 0 : 2;
+    t.o = &o;
+    rc = setup(&t) == 0 ? 0 : 1;
+    for (long ep = o.init_path && o.select_n > 0 ? -1 : 0; rc == 0 && ep < o.episodes; ep++)
+        rc = train_round(&t, ep) == 0 ? 0 : 1;
+    if (rc == 0)
+        rc = save(&t) == 0 ? 0 : 1;
+    teardown(&t);
+    return rc;
 }
