@@ -120,12 +120,13 @@ $(B)/libsslrl.a: $(LIB_OBJ)
 	@rm -f $@
 	ar rcs $@ $^
 
-# Only the names the public headers declare are exported (a version script
-# made from include/sslrl/*.h); internal sslrl__* helpers, the Eigen shim
-# and Eigen's own template code stay local.
-$(B)/sslrl.map: $(wildcard include/sslrl/*.h)
+# Only the names the public headers declare are exported (an anonymous
+# version script made from include/sslrl/*.h, so the dynamic symbol table
+# holds nothing else); internal sslrl__* helpers, the Eigen shim and Eigen's
+# own template code stay local.
+$(B)/sslrl.map: $(wildcard include/sslrl/*.h) Makefile
 	@mkdir -p $(dir $@)
-	@{ echo 'SSLRL_$(SOVERSION) {'; echo '  global:'; \
+	@{ echo '{'; echo '  global:'; \
 	   grep -oh 'sslrl_[a-z0-9_]*[[:space:]]*(' include/sslrl/*.h | sed 's/[[:space:]]*($$//' | \
 	     grep -v '^sslrl__' | sort -u | sed 's/.*/    &;/'; \
 	   echo '  local:'; echo '    *;'; echo '};'; } >$@
