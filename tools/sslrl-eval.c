@@ -32,12 +32,16 @@ static void usage(FILE *f)
             "  -q, --quiet        no progress on stderr\n");
 }
 
-int main(int argc, char **argv)
+typedef struct options {
+    long n, first, exp_id;
+    int scripted, json, quiet, validation;
+    double gamma;          /* 0: the file's */
+    const char *path, *field_name, *csv_path, *robot_name;
+} options;
+
+/* Returns 0 to evaluate, 1 after --help, 2 on a usage error. */
+static int parse_args(int argc, char **argv, options *o)
 {
-    long n = 500, first = 0, exp_id = 0;
-    int scripted = 0, json = 0, quiet = 0, validation = 0;
-    double gamma = 0;
-    const char *field_name = NULL, *csv_path = NULL, *robot_name = "paper";
     enum { O_FIRST = 256, O_SCRIPTED, O_GAMMA, O_FIELD, O_JSON, O_CSV, O_VALIDATION, O_ROBOT };
     static const struct option longopts[] = {
         {"episodes", required_argument, 0, 'n'}, {"first", required_argument, 0, O_FIRST},
@@ -48,141 +52,197 @@ int main(int argc, char **argv)
         {"validation", no_argument, 0, O_VALIDATION},
         {"quiet", no_argument, 0, 'q'},           {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0}};
+    memset(o, 0, sizeof *o);
+    o->n = 500;
+    o->robot_name = "paper";
     int c, bad = 0;
     while ((c = getopt_long(argc, argv, "n:e:qh", longopts, NULL)) != -1) {
         switch (c) {
-        case 'n': bad |= tool_int("--episodes", optarg, 1, 100000000, &n); break;
-        case O_FIRST: bad |= tool_int("--first", optarg, 0, 100000000, &first); break;
-        case 'e': bad |= tool_int("--experiment", optarg, 1, 6, &exp_id); break;
-        case O_SCRIPTED: scripted = 1; break;
-        case O_GAMMA: bad |= tool_double("--gamma", optarg, 1e-6, 1.0, &gamma); break;
-        case O_FIELD: field_name = optarg; break;
-        case O_ROBOT: robot_name = optarg; break;
-        case O_JSON: json = 1; break;
-        case O_CSV: csv_path = optarg; break;
-        case O_VALIDATION: validation = 1; break;
-        case 'q': quiet = 1; break;
-        case 'h': usage(stdout); return 0;
+        case 'n': bad |= tool_int("--episodes", optarg, 1, 100000000, &o->n); break;
+        case O_FIRST: bad |= tool_int("--first", optarg, 0, 100000000, &o->first); break;
+        case 'e': bad |= tool_int("--experiment", optarg, 1, 6, &o->exp_id); break;
+        case O_SCRIPTED: o->scripted = 1; break;
+        case O_GAMMA: bad |= tool_double("--gamma", optarg, 1e-6, 1.0, &o->gamma); break;
+        case O_FIELD: o->field_name = optarg; break;
+        case O_ROBOT: o->robot_name = optarg; break;
+        case O_JSON: o->json = 1; break;
+        case O_CSV: o->csv_path = optarg; break;
+        case O_VALIDATION: o->validation = 1; break;
+        case 'q': o->quiet = 1; break;
+        case 'h': usage(stdout); return 1;
         default: bad = 1;
         }
     }
-    if (bad || (scripted ? optind != argc || exp_id == 0 : optind != argc - 1)) {
+    if (bad || (o->scripted ? optind != argc || o->exp_id == 0 : optind != argc - 1)) {
         usage(stderr);
         return 2;
     }
-    const char *path = scripted ? NULL : argv[optind];
+    o->path = o->scripted ? NULL : argv[optind];
+    return 0;
+}
+
+/* What plays the episodes: the skill of the weights file (its world and
+ * gamma, unless --field / --gamma), or the scripted baseline in a world. */
+typedef struct policy {
+    sslrl_world_params p;
+    sslrl_experiment e;
+    sslrl_skill *k;
+    sslrl_world *w;        /* the scripted baseline's */
+} policy;
+
+/* Returns 0, or the exit code after saying why. */
+static int set_up(options *o, policy *pl)
+{
     sslrl_weights_meta meta;
     memset(&meta, 0, sizeof meta);
-    sslrl_skill *k = NULL;
-    if (!scripted) { /* the file's world and gamma, unless --field / --gamma */
+    if (!o->scripted) {
         char err[512];
-        int rc = sslrl_skill_load(path, (int)exp_id, &k, &meta, err, sizeof err);
-        if (rc != SSLRL_OK) {
+        if (sslrl_skill_load(o->path, (int)o->exp_id, &pl->k, &meta, err, sizeof err) != SSLRL_OK) {
             fprintf(stderr, "sslrl-eval: %s\n", err);
             return 1;
         }
-        exp_id = meta.experiment;
-        if (gamma == 0)
-            gamma = meta.train.gamma;
+        o->exp_id = meta.experiment;
+        if (o->gamma == 0)
+            o->gamma = meta.train.gamma;
     } else {
         sslrl_robot_model model;
-        if (sslrl_robot_model_parse(robot_name, &model) != SSLRL_OK) {
-            fprintf(stderr, "--robot: unknown robot model '%s' (paper, ssl)\n", robot_name);
+        if (sslrl_robot_model_parse(o->robot_name, &model) != SSLRL_OK) {
+            fprintf(stderr, "--robot: unknown robot model '%s' (paper, ssl)\n", o->robot_name);
             return 2;
         }
         sslrl_world_params_init(&meta.world, SSLRL_FIELD_PAPER, model);
     }
-    sslrl_world_params p = meta.world;
-    if (field_name) {
+    pl->p = meta.world;
+    if (o->field_name) {
         sslrl_field_preset preset;
-        if (sslrl_field_preset_parse(field_name, &preset) != SSLRL_OK) {
-            fprintf(stderr, "--field: unknown field '%s' (paper, divb, diva)\n", field_name);
+        if (sslrl_field_preset_parse(o->field_name, &preset) != SSLRL_OK) {
+            fprintf(stderr, "--field: unknown field '%s' (paper, divb, diva)\n", o->field_name);
             return 2;
         }
-        sslrl_field_preset_get(preset, &p.field);
+        sslrl_field_preset_get(preset, &pl->p.field);
     }
-    if (sslrl_world_params_check(&p) != SSLRL_OK) {
-        fprintf(stderr, "sslrl-eval: %s: the world parameters in the file are not usable\n", path);
+    if (sslrl_world_params_check(&pl->p) != SSLRL_OK) {
+        fprintf(stderr, "sslrl-eval: %s: the world parameters in the file are not usable\n", o->path);
         return 1;
     }
-    sslrl_experiment e;
-    sslrl_experiment_for_world((int)exp_id, &p, &e);
-    sslrl_world *w = NULL;
+    sslrl_experiment_for_world((int)o->exp_id, &pl->p, &pl->e);
     int rc = SSLRL_OK;
-    if (scripted) {
-        rc = sslrl_world_create(&p, &w);
-    } else if (field_name || gamma != meta.train.gamma) {
-        sslrl_skill *file_skill = k;
-        rc = sslrl_skill_create(&e, &p, sslrl_skill_mlp(file_skill), gamma, &k);
+    if (o->scripted) {
+        rc = sslrl_world_create(&pl->p, &pl->w);
+    } else if (o->field_name || o->gamma != meta.train.gamma) {
+        sslrl_skill *file_skill = pl->k;
+        rc = sslrl_skill_create(&pl->e, &pl->p, sslrl_skill_mlp(file_skill), o->gamma, &pl->k);
         sslrl_skill_destroy(file_skill);
     }
     if (rc != SSLRL_OK) {
         fprintf(stderr, "sslrl-eval: cannot set up: %s\n", sslrl_strerror(rc));
         return 1;
     }
+    return 0;
+}
+
+/* One episode from seed to its terminal state. */
+static int play_one(policy *pl, uint64_t seed, sslrl_state *fin, int *steps)
+{
+    if (pl->k)
+        return sslrl_skill_play(pl->k, seed, 0, NULL, NULL, NULL, fin, steps);
+    *steps = 0;
+    sslrl_experiment_start(&pl->e, &pl->p, seed, fin);
+    sslrl_world_set_state(pl->w, fin);
+    while (fin->outcome == SSLRL_OUTCOME_NONE) {
+        sslrl_experiment_step(&pl->e, pl->w, sslrl_experiment_scripted_action(&pl->e, &pl->p, fin));
+        sslrl_world_get_state(pl->w, fin);
+        ++*steps;
+    }
+    return SSLRL_OK;
+}
+
+typedef struct tally {
+    int causes[SSLRL_OUTCOME_COUNT];
+    long total_steps;
+    double seconds;
+} tally;
+
+/* Plays the n episodes (their seeds, --episodes-csv, progress). Returns 0
+ * or 1. */
+static int run(const options *o, policy *pl, tally *t)
+{
     FILE *csv = NULL;
-    if (csv_path) {
-        if (!(csv = fopen(csv_path, "w"))) {
-            fprintf(stderr, "sslrl-eval: cannot write %s: %s\n", csv_path, strerror(errno));
+    if (o->csv_path) {
+        if (!(csv = fopen(o->csv_path, "w"))) {
+            fprintf(stderr, "sslrl-eval: cannot write %s: %s\n", o->csv_path, strerror(errno));
             return 1;
         }
         fprintf(csv, "index,seed,outcome,steps,time_s\n");
     }
-    int causes[SSLRL_OUTCOME_COUNT] = {0};
-    long total_steps = 0;
     double t0 = tool_now(), last = t0;
-    for (long i = 0; i < n; i++) {
-        uint64_t seed = (validation ? TOOL_VALIDATION_SEED_BASE : SSLRL_TEST_SEED_BASE) + (uint64_t)(first + i);
+    for (long i = 0; i < o->n; i++) {
+        uint64_t seed = (o->validation ? TOOL_VALIDATION_SEED_BASE : SSLRL_TEST_SEED_BASE) + (uint64_t)(o->first + i);
         sslrl_state fin;
-        int steps = 0;
-        if (scripted) {
-            sslrl_experiment_start(&e, &p, seed, &fin);
-            sslrl_world_set_state(w, &fin);
-            while (fin.outcome == SSLRL_OUTCOME_NONE) {
-                sslrl_experiment_step(&e, w, sslrl_experiment_scripted_action(&e, &p, &fin));
-                sslrl_world_get_state(w, &fin);
-                steps++;
-            }
-        } else if ((rc = sslrl_skill_play(k, seed, 0, NULL, NULL, NULL, &fin, &steps)) != SSLRL_OK) {
-            fprintf(stderr, "sslrl-eval: episode %ld failed: %s\n", first + i, sslrl_strerror(rc));
+        int steps = 0, rc = play_one(pl, seed, &fin, &steps);
+        if (rc != SSLRL_OK) {
+            fprintf(stderr, "sslrl-eval: episode %ld failed: %s\n", o->first + i, sslrl_strerror(rc));
             return 1;
         }
-        causes[fin.outcome]++;
-        total_steps += steps;
+        t->causes[fin.outcome]++;
+        t->total_steps += steps;
         if (csv)
-            fprintf(csv, "%ld,%llu,%s,%d,%.2f\n", first + i, (unsigned long long)seed,
+            fprintf(csv, "%ld,%llu,%s,%d,%.2f\n", o->first + i, (unsigned long long)seed,
                     sslrl_outcome_name((sslrl_outcome)fin.outcome), steps, fin.time);
         double now = tool_now();
-        if (!quiet && (now - last > 2.0 || i + 1 == n)) {
-            fprintf(stderr, "\rsslrl-eval: %ld/%ld episodes, %d goals", i + 1, n, causes[SSLRL_OUTCOME_GOAL]);
+        if (!o->quiet && (now - last > 2.0 || i + 1 == o->n)) {
+            fprintf(stderr, "\rsslrl-eval: %ld/%ld episodes, %d goals", i + 1, o->n, t->causes[SSLRL_OUTCOME_GOAL]);
             last = now;
         }
     }
-    if (!quiet)
+    if (!o->quiet)
         fprintf(stderr, "\n");
     if (csv)
         fclose(csv);
-    int goals = causes[SSLRL_OUTCOME_GOAL];
+    t->seconds = tool_now() - t0;
+    return 0;
+}
+
+static void report(const options *o, const tally *t)
+{
+    long n = o->n;
+    int goals = t->causes[SSLRL_OUTCOME_GOAL];
     double lo, hi;
     tool_wilson(goals, (int)n, &lo, &hi);
-    double el = tool_now() - t0;
-    const char *what = scripted ? "scripted baseline" : path;
-    if (json) {
+    const char *what = o->scripted ? "scripted baseline" : o->path;
+    if (o->json) {
         printf("{\"experiment\": %ld, \"policy\": \"%s\", \"episodes\": %ld, \"first\": %ld, "
                "\"goals\": %d, \"success_rate\": %.4f, \"wilson95\": [%.4f, %.4f], \"causes\": {",
-               exp_id, what, n, first, goals, (double)goals / n, lo, hi);
-        for (int o = 1; o < SSLRL_OUTCOME_COUNT; o++)
-            printf("%s\"%s\": %d", o > 1 ? ", " : "", sslrl_outcome_name((sslrl_outcome)o), causes[o]);
-        printf("}, \"mean_steps\": %.1f, \"seconds\": %.1f}\n", (double)total_steps / n, el);
+               o->exp_id, what, n, o->first, goals, (double)goals / n, lo, hi);
+        for (int c = 1; c < SSLRL_OUTCOME_COUNT; c++)
+            printf("%s\"%s\": %d", c > 1 ? ", " : "", sslrl_outcome_name((sslrl_outcome)c), t->causes[c]);
+        printf("}, \"mean_steps\": %.1f, \"seconds\": %.1f}\n", (double)t->total_steps / n, t->seconds);
     } else {
-        printf("experiment %ld, %s: %d/%ld goals = %.1f %% (95 %% Wilson %.1f-%.1f %%)\n", exp_id, what,
+        printf("experiment %ld, %s: %d/%ld goals = %.1f %% (95 %% Wilson %.1f-%.1f %%)\n", o->exp_id, what,
                goals, n, 100.0 * goals / n, 100 * lo, 100 * hi);
-        for (int o = 2; o < SSLRL_OUTCOME_COUNT; o++)
-            if (causes[o])
-                printf("  %-10s %d\n", sslrl_outcome_name((sslrl_outcome)o), causes[o]);
-        printf("  mean %.1f decisions per episode, %.1f s\n", (double)total_steps / n, el);
+        for (int c = 2; c < SSLRL_OUTCOME_COUNT; c++)
+            if (t->causes[c])
+                printf("  %-10s %d\n", sslrl_outcome_name((sslrl_outcome)c), t->causes[c]);
+        printf("  mean %.1f decisions per episode, %.1f s\n", (double)t->total_steps / n, t->seconds);
     }
-    sslrl_skill_destroy(k);
-    sslrl_world_destroy(w);
-    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    options o;
+    int rc = parse_args(argc, argv, &o);
+    if (rc)
+        return rc == 1 ? 0 : 2;
+    policy pl;
+    memset(&pl, 0, sizeof pl);
+    tally t;
+    memset(&t, 0, sizeof t);
+    rc = set_up(&o, &pl);
+    if (rc == 0)
+        rc = run(&o, &pl, &t);
+    if (rc == 0)
+        report(&o, &t);
+    sslrl_skill_destroy(pl.k);
+    sslrl_world_destroy(pl.w);
+    return rc;
 }
