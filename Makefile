@@ -217,8 +217,11 @@ install: all
 	sed -e 's|@PREFIX@|$(PREFIX)|' -e 's|@LIBDIR@|$(LIBDIR)|' -e 's|@INCLUDEDIR@|$(INCLUDEDIR)|' \
 	  -e 's|@VERSION@|$(VERSION)|' lib/sslrl.pc.in >$(DESTDIR)$(LIBDIR)/pkgconfig/sslrl.pc
 	install -m 0755 $(SERVER) $(TOOLS) $(DESTDIR)$(BINDIR)/
-	install -m 0644 $(wildcard weights/*.sslrlw weights/MANIFEST.md) $(DESTDIR)$(DATADIR)/weights/
+	cd weights && find . \( -name '*.sslrlw' -o -name MANIFEST.md \) \
+	  -exec install -D -m 0644 {} $(abspath $(DESTDIR)$(DATADIR))/weights/{} \;
 	install -m 0644 $(LCM_DEFS) $(DESTDIR)$(DATADIR)/lcm/
+	@# A system library directory: the loader's cache must learn the new soname.
+	@case "$(DESTDIR)$(LIBDIR)" in /usr/lib|/usr/local/lib) ldconfig || true ;; esac
 
 clean:
 	rm -rf build build-deps.log
