@@ -286,7 +286,10 @@ static int play_episode(bridge *g, uint64_t seed, episode_result *res)
                 kick = g->reply.kick;
                 kick_speed = g->reply.kick_speed;
             } else {
-                res->missed++;
+                res->missed++; /* no answer in time: keep the last command */
+                vx = speed * cos(field_dir);
+                vy = speed * sin(field_dir);
+                kick = armed;
             }
             field_dir = atan2(vy, vx);
             speed = hypot(vx, vy);
@@ -433,7 +436,7 @@ static int run(bridge *g, int *counts, int *goals)
         if (!g->o.quiet)
             printf("episode %d seed %llu: %-9s %5.2f s, %3d decisions%s\n", i,
                    (unsigned long long)seed, sslrl_outcome_name(r.outcome), r.time, r.decisions,
-                   r.missed ? " (some unanswered)" : "");
+                   r.missed ? " (some unanswered in time)" : "");
         fflush(stdout);
         (void)who;
     }
