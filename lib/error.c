@@ -13,6 +13,7 @@ const char *sslrl_strerror(int code)
     case SSLRL_ETRUNCATED: return "file truncated";
     case SSLRL_EMISMATCH: return "mismatched experiment or shape";
     case SSLRL_ETHREAD: return "thread creation failed";
+    case SSLRL_ENOSTART: return "no room on the field to place an episode's start";
     default: return "unknown error";
     }
 }

@@ -8,6 +8,8 @@
 #include "sslrl/rng.h"
 #include "world_internal.h"
 
+#define START_TRIES 10000 /* draws of the ball, then of the robot, before giving up */
+
 int sslrl_experiment_get(int id, sslrl_experiment *e)
 {
     if (!e || id < SSLRL_EXPERIMENT_MIN || id > SSLRL_EXPERIMENT_MAX)
@@ -81,10 +83,11 @@ int sslrl_outcome_is_failure(sslrl_outcome o)
 }
 
 int sslrl_experiment_start(const sslrl_experiment *e, const sslrl_world_params *p, uint64_t seed,
-                           sslrl_state *s)
+                           sslrl_state *out)
 {
-    if (!e || !p || !s || sslrl_world_params_check(p) != SSLRL_OK)
+    if (!e || !p || !out || sslrl_world_params_check(p) != SSLRL_OK)
         return SSLRL_EINVAL;
+    sslrl_state st, *s = &st; /* *out is written only on success */
     const sslrl_field *f = &p->field;
     const double margin = 0.1, hx = f->length / 2, hy = f->width / 2;
     sslrl_rng rng;
@@ -92,11 +95,18 @@ int sslrl_experiment_start(const sslrl_experiment *e, const sslrl_world_params *
     memset(s, 0, sizeof *s);
     s->touch_time = -1;
     s->keeper_mode = e->keeper_mode;
+    /* Rejection sampling, bounded: a world that passes the parameter check
+     * leaves room, so this gives up only on a field that does not. */
+    int tries = 0;
     do {
+        if (++tries > START_TRIES)
+            return SSLRL_ENOSTART;
         s->ball[0] = sslrl_rng_range(&rng, 0, hx - margin);
         s->ball[1] = sslrl_rng_range(&rng, -hy + margin, hy - margin);
     } while (sslrl_field_in_defense(f, s->ball[0], s->ball[1]));
-    for (;;) {
+    for (tries = 0;; tries++) {
+        if (tries >= START_TRIES)
+            return SSLRL_ENOSTART;
         double d = sslrl_rng_range(&rng, 0.3, 2.0);
         double a = sslrl_rng_range(&rng, -M_PI, M_PI);
         double x = s->ball[0] + d * cos(a), y = s->ball[1] + d * sin(a);
@@ -124,6 +134,7 @@ int sslrl_experiment_start(const sslrl_experiment *e, const sslrl_world_params *
     }
     s->keeper_home[0] = s->keeper[0];
     s->keeper_home[1] = s->keeper[1];
+    *out = st;
     return SSLRL_OK;
 }
 

@@ -23,6 +23,8 @@
 #define MAGIC "SSLRLWTS"
 #define MAGIC_LEN 8
 #define MAX_FILE_BYTES (64u << 20) /* 64 MiB: larger files are refused unread */
+#define MAX_NORM 1e6  /* |offset| and |scale|, 1 / |scale| of an input's normalisation */
+#define MAX_PARAM 1e6 /* |weight| and |bias|: keeps every output of the net finite */
 
 /* The serialised fields of sslrl_world_params, in file order. Save and load
  * both walk these tables, so the two can never disagree. */
@@ -249,29 +251,49 @@ static int as_int(uint32_t v)
     return v <= 0x7FFFFFFFu ? (int)v : -(int)(0xFFFFFFFFu - v) - 1;
 }
 
-/* Returns the name of the first impossible field (a non-finite double or a
- * negative count), or NULL. */
-static const char *meta_problem(const sslrl_train_meta *t)
+/* The bounds of the training record's numbers (recorded, and gamma is
+ * used at run time): one row each, inclusive unless lo_open. */
+typedef struct {
+    size_t offset;
+    const char *name;
+    double lo, hi;
+    int lo_open;
+} tbound;
+#define TB(m, lo, hi, open) {offsetof(sslrl_train_meta, m), "train." #m, lo, hi, open}
+static const tbound train_bounds[] = {
+    TB(gamma, 0.0, 1.0, 1),     TB(epsilon, 0.0, 1.0, 0), TB(epsilon_min, 0.0, 1.0, 0),
+    TB(lr, 0.0, 10.0, 0),       TB(l2, 0.0, 10.0, 0),     TB(init_value, 0.0, 1.0, 0),
+    TB(guide, 0.0, 1.0, 0),
+};
+#undef TB
+
+/* Writes the reason the training record is impossible (a number out of
+ * its bounds, a negative count) into why and returns 1, or returns 0. */
+static int meta_problem(const sslrl_train_meta *t, char *why, size_t n)
 {
-    if (t->episodes < 0)
-        return "train.episodes";
-    if (t->epochs < 0)
-        return "train.epochs";
-    if (!isfinite(t->gamma))
-        return "train.gamma";
-    if (!isfinite(t->epsilon))
-        return "train.epsilon";
-    if (!isfinite(t->epsilon_min))
-        return "train.epsilon_min";
-    if (!isfinite(t->lr))
-        return "train.lr";
-    if (t->sample < 0 || t->sweeps < 0 || t->guide_episodes < 0 || t->tests < 0)
-        return "train counts";
-    if (!isfinite(t->l2) || !isfinite(t->init_value) || !isfinite(t->guide))
-        return "train rates";
-    if (t->replay < 0)
-        return "train.replay";
-    return NULL;
+    const struct { const char *name; int v; } counts[] = {
+        {"train.episodes", t->episodes}, {"train.epochs", t->epochs},
+        {"train.replay", t->replay},     {"train.sample", t->sample},
+        {"train.sweeps", t->sweeps},     {"train.guide_episodes", t->guide_episodes},
+        {"train.tests", t->tests},
+    };
+    for (size_t i = 0; i < N_OF(counts); i++) {
+        if (counts[i].v < 0) {
+            snprintf(why, n, "%s = %d is negative", counts[i].name, counts[i].v);
+            return 1;
+        }
+    }
+    for (size_t i = 0; i < N_OF(train_bounds); i++) {
+        const tbound *b = &train_bounds[i];
+        double v;
+        memcpy(&v, (const char *)t + b->offset, sizeof v);
+        if (!isfinite(v) || v > b->hi || v < b->lo || (b->lo_open && v == b->lo)) {
+            snprintf(why, n, "%s = %g is outside %c%g, %g]", b->name, v, b->lo_open ? '(' : '[',
+                     b->lo, b->hi);
+            return 1;
+        }
+    }
+    return 0;
 }
 
 static void get_meta(const uint8_t **p, sslrl_train_meta *t)
@@ -345,7 +367,9 @@ int sslrl_weights_save(const char *path, const sslrl_mlp *m, const sslrl_weights
     const uint8_t *cp = probe;
     sslrl_world_params w;
     put_world(&pp, &meta->world);
-    if (get_world(&cp, &w) != NULL || meta_problem(&meta->train) != NULL)
+    char why[192];
+    if (get_world(&cp, &w) != NULL || sslrl_world_params_validate(&w, NULL, 0) != SSLRL_OK ||
+        meta_problem(&meta->train, why, sizeof why))
         return SSLRL_EINVAL;
 
     const size_t np = sslrl_mlp_n_params(m);
@@ -419,7 +443,9 @@ static void set_err(char *err, size_t errlen, const char *fmt, ...)
 static int read_file(const char *path, uint8_t **buf, size_t *len, char *err, size_t errlen)
 {
     char why[128];
-    int fd = open(path, O_RDONLY | O_CLOEXEC);
+    /* O_NONBLOCK: opening a FIFO or a device must not wait for a writer;
+     * anything but a regular file is refused below, before any read. */
+    int fd = open(path, O_RDONLY | O_CLOEXEC | O_NONBLOCK | O_NOCTTY);
     if (fd < 0) {
         set_err(err, errlen, "%s: cannot open: %s", path, strerror_r(errno, why, sizeof why));
         return SSLRL_EIO;
@@ -570,10 +596,14 @@ static int parse(const char *path, const uint8_t *buf, size_t len, int expect, i
                 path, bad);
         return SSLRL_EFORMAT;
     }
+    char why[192];
+    if (sslrl_world_params_validate(&mt.world, why, sizeof why) != SSLRL_OK) {
+        set_err(err, errlen, "%s: world parameter %s", path, why);
+        return SSLRL_EFORMAT;
+    }
     get_meta(&p, &mt.train);
-    if ((bad = meta_problem(&mt.train)) != NULL) {
-        set_err(err, errlen, "%s: training record %s is impossible (negative or not finite)",
-                path, bad);
+    if (meta_problem(&mt.train, why, sizeof why)) {
+        set_err(err, errlen, "%s: training record: %s", path, why);
         return SSLRL_EFORMAT;
     }
     if (expect != 0 && mt.experiment != expect) {
@@ -595,9 +625,12 @@ static int parse(const char *path, const uint8_t *buf, size_t len, int expect, i
     for (int i = 0; i < sizes[0]; i++)
         sc[i] = get_f64(&p);
     for (int i = 0; i < sizes[0]; i++) {
-        if (!isfinite(off[i]) || !isfinite(sc[i]) || sc[i] == 0.0) {
-            set_err(err, errlen, "%s: normalisation of input %d is impossible (offset %g, scale %g)",
-                    path, i, off[i], sc[i]);
+        if (!(fabs(off[i]) <= MAX_NORM) || !(fabs(sc[i]) >= 1 / MAX_NORM) ||
+            !(fabs(sc[i]) <= MAX_NORM)) {
+            set_err(err, errlen,
+                    "%s: normalisation of input %d is impossible (offset %g, scale %g; want "
+                    "|offset| <= %g, %g <= |scale| <= %g)",
+                    path, i, off[i], sc[i], MAX_NORM, 1 / MAX_NORM, MAX_NORM);
             return SSLRL_EFORMAT;
         }
     }
@@ -610,8 +643,9 @@ static int parse(const char *path, const uint8_t *buf, size_t len, int expect, i
     double *prm = sslrl_mlp_params(m);
     for (size_t i = 0; i < np; i++) {
         prm[i] = get_f64(&p);
-        if (!isfinite(prm[i])) {
-            set_err(err, errlen, "%s: parameter %zu is not finite", path, i);
+        if (!(fabs(prm[i]) <= MAX_PARAM)) {
+            set_err(err, errlen, "%s: parameter %zu = %g is not finite or beyond +-%g", path, i,
+                    prm[i], MAX_PARAM);
             sslrl_mlp_destroy(m);
             return SSLRL_EFORMAT;
         }
@@ -621,6 +655,28 @@ static int parse(const char *path, const uint8_t *buf, size_t len, int expect, i
     if (meta)
         *meta = mt;
     return SSLRL_OK;
+}
+
+int sslrl_weights_parse(const void *buf, size_t len, const char *name, int expect_experiment,
+                        int max_batch, sslrl_mlp **out, sslrl_weights_meta *meta, char *err,
+                        size_t errlen)
+{
+    set_err(err, errlen, "%s", "");
+    if (!name)
+        name = "(buffer)";
+    if ((!buf && len) || !out || max_batch < 1 || expect_experiment < 0 ||
+        expect_experiment > SSLRL_EXPERIMENT_MAX) {
+        set_err(err, errlen, "%s: invalid argument to sslrl_weights_parse", name);
+        return SSLRL_EINVAL;
+    }
+    if (len > MAX_FILE_BYTES) {
+        set_err(err, errlen, "%s: %zu bytes, larger than any weights file (limit %u MiB)", name,
+                len, MAX_FILE_BYTES >> 20);
+        return SSLRL_EFORMAT;
+    }
+    static const uint8_t empty[1] = {0};
+    return parse(name, buf ? buf : empty, len, expect_experiment, max_batch, out, meta, err,
+                 errlen);
 }
 
 int sslrl_weights_load(const char *path, int expect_experiment, int max_batch,

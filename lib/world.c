@@ -3,6 +3,9 @@
 
 #include <math.h>
 #include <pthread.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -234,49 +237,210 @@ void sslrl_world_params_default(sslrl_world_params *p, sslrl_field_preset preset
     p->episode_limit = 10.0;
 }
 
-static int pos(double v) { return isfinite(v) && v > 0; }
+/* The physical bounds of every parameter: one row each, checked in this
+ * order by sslrl_world_params_validate(). A new member of
+ * sslrl_world_params (or sslrl_field) gets a row here; the assertion below
+ * counts them. Bounds are inclusive and wide: they admit any SSL field
+ * (Division A is 12 x 9 m) and any robot or ball of the league, and keep
+ * ODE away from masses, sizes and step counts it cannot handle. A row with
+ * a defense shape applies only to that shape; on the other shape its value
+ * is carried unused and need only be finite. */
+typedef struct param_bound {
+    size_t offset;    /* of a double in sslrl_world_params */
+    const char *name; /* as docs/WEIGHTS.md and the error messages spell it */
+    double lo, hi;
+    const char *unit;
+    int shape;        /* -1: any; else the sslrl_defense_shape it applies to */
+    int model;        /* -1: any; else the sslrl_robot_model it applies to */
+} param_bound;
+
+#define PB(m, lo, hi, unit) {offsetof(sslrl_world_params, m), #m, lo, hi, unit, -1, -1}
+#define PBS(m, lo, hi, unit, shape) {offsetof(sslrl_world_params, m), #m, lo, hi, unit, shape, -1}
+#define PBM(m, lo, hi, unit, model) {offsetof(sslrl_world_params, m), #m, lo, hi, unit, -1, model}
+static const param_bound param_bounds[] = {
+    PB(field.length, 2.0, 30.0, "m"),
+    PB(field.width, 1.5, 30.0, "m"),
+    PB(field.goal_width, 0.1, 5.0, "m"),
+    PB(field.goal_depth, 0.05, 1.0, "m"),
+    PB(field.goal_wall, 0.005, 0.5, "m"),
+    PB(field.boundary, 0.05, 2.0, "m"),
+    PBS(field.defense_radius, 0.1, 5.0, "m", SSLRL_DEFENSE_ROUNDED),
+    PBS(field.defense_stretch, 0.0, 5.0, "m", SSLRL_DEFENSE_ROUNDED),
+    PBS(field.defense_width, 0.2, 10.0, "m", SSLRL_DEFENSE_RECT),
+    PBS(field.defense_depth, 0.1, 5.0, "m", SSLRL_DEFENSE_RECT),
+    PB(ball_radius, 0.01, 0.1, "m"),
+    PB(ball_mass, 0.01, 1.0, "kg"),
+    PB(ball_decel, 0.0, 20.0, "m/s^2"),
+    PB(ball_max_speed, 0.5, 20.0, "m/s"),
+    PB(robot_radius, 0.05, 0.3, "m"),
+    PB(robot_height, 0.05, 0.3, "m"),
+    PB(kicker_half_width, 0.001, 0.3, "m"),
+    PB(kick_reach, 0.0, 0.1, "m"),
+    PB(kick_force, 0.1, 1000.0, "N"),
+    PB(kick_duration, 1e-4, 0.1, "s"),
+    PB(substep, 1e-4, 0.05, "s"),
+    PB(decision_step, 1e-3, 1.0, "s"),
+    PB(wall_restitution, 0.0, 1.0, ""),
+    PB(robot_restitution, 0.0, 1.0, ""),
+    PB(keeper_max_speed, 0.01, 10.0, "m/s"),
+    PB(keeper_max_accel, 0.01, 100.0, "m/s^2"),
+    PB(keeper_reaction, 0.0, 5.0, "s"),
+    PB(episode_limit, 0.05, 600.0, "s"),
+    PBM(robot_accel, 0.1, 100.0, "m/s^2", SSLRL_ROBOT_SSL),
+    PBM(robot_alpha, 0.1, 1000.0, "rad/s^2", SSLRL_ROBOT_SSL),
+    PBM(kicker_distance, 0.01, 0.3, "m", SSLRL_ROBOT_SSL),
+    PBM(kick_zone, 0.001, 0.1, "m", SSLRL_ROBOT_SSL),
+    PBM(kick_speed, 0.1, 20.0, "m/s", SSLRL_ROBOT_SSL),
+    PBM(kick_damp, 0.0, 1.0, "", SSLRL_ROBOT_SSL),
+    PBM(ball_slide_decel, 0.01, 50.0, "m/s^2", SSLRL_ROBOT_SSL),
+    PBM(ball_spin_gain, 0.1, 10.0, "", SSLRL_ROBOT_SSL),
+    PBM(ball_drag, 0.0, 10.0, "1/s", SSLRL_ROBOT_SSL),
+    PBM(robot_friction, 0.0, 5.0, "", SSLRL_ROBOT_SSL),
+};
+#undef PB
+#undef PBS
+#undef PBM
+#define N_BOUNDS (sizeof param_bounds / sizeof param_bounds[0])
+_Static_assert(sizeof(sslrl_world_params) ==
+                   N_BOUNDS * sizeof(double) + 2 * sizeof(double) /* defense_shape, robot_model */,
+               "sslrl_world_params changed: give the new member a row in param_bounds");
+
+#define MIN_ROOM 0.5 /* metres between the defense area and the halfway line */
+#define MAX_DECISIONS 100000 /* decision steps in one episode */
+
+static void say(char *why, size_t n, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
+static void say(char *why, size_t n, const char *fmt, ...)
+{
+    if (!why || !n)
+        return;
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(why, n, fmt, ap);
+    va_end(ap);
+}
+
+static double param_get(const sslrl_world_params *p, const param_bound *b)
+{
+    double d;
+    memcpy(&d, (const char *)p + b->offset, sizeof d);
+    return d;
+}
+
+/* The relations between parameters, after every value is in its bounds. */
+static int check_relations(const sslrl_world_params *p, char *why, size_t n)
+{
+    const sslrl_field *f = &p->field;
+    const int rounded = f->defense_shape == SSLRL_DEFENSE_ROUNDED;
+    /* how far the defense area reaches into the field, along x and along y */
+    const double reach = rounded ? f->defense_radius : f->defense_depth;
+    const double half = rounded ? f->defense_stretch / 2 + f->defense_radius : f->defense_width / 2;
+    if (f->goal_width + 2 * f->goal_wall >= f->width) {
+        say(why, n, "field.goal_width = %g m: the goal and its walls (%g m) must be narrower "
+            "than field.width = %g m", f->goal_width, f->goal_width + 2 * f->goal_wall, f->width);
+        return SSLRL_EINVAL;
+    }
+    if (reach > f->length / 2 - MIN_ROOM) {
+        say(why, n, "field.%s = %g m: the defense area must end at least %g m before the "
+            "halfway line (at most %g m on this field), or no episode can be placed",
+            rounded ? "defense_radius" : "defense_depth", reach, MIN_ROOM,
+            f->length / 2 - MIN_ROOM);
+        return SSLRL_EINVAL;
+    }
+    if (half >= f->width / 2) {
+        say(why, n, "field.%s = %g m: the defense area (%g m wide) must be narrower than "
+            "field.width = %g m", rounded ? "defense_radius" : "defense_width",
+            rounded ? f->defense_radius : f->defense_width, 2 * half, f->width);
+        return SSLRL_EINVAL;
+    }
+    if (2 * p->ball_radius >= f->goal_width) {
+        say(why, n, "ball_radius = %g m: the ball must fit in the goal (field.goal_width = %g m)",
+            p->ball_radius, f->goal_width);
+        return SSLRL_EINVAL;
+    }
+    if (p->kicker_half_width > p->robot_radius) {
+        say(why, n, "kicker_half_width = %g m: at most robot_radius = %g m",
+            p->kicker_half_width, p->robot_radius);
+        return SSLRL_EINVAL;
+    }
+    double steps = p->decision_step / p->substep;
+    if (fabs(steps - floor(steps + 0.5)) > 1e-9 || steps < 1 - 1e-9 ||
+        steps > SSLRL_MAX_SUBSTEPS + 1e-9) {
+        say(why, n, "decision_step = %g s: must be a whole number 1..%d of substep = %g s",
+            p->decision_step, SSLRL_MAX_SUBSTEPS, p->substep);
+        return SSLRL_EINVAL;
+    }
+    if (p->kick_duration > p->decision_step) {
+        say(why, n, "kick_duration = %g s: at most decision_step = %g s", p->kick_duration,
+            p->decision_step);
+        return SSLRL_EINVAL;
+    }
+    if (p->robot_model == SSLRL_ROBOT_SSL) {
+        if (p->kicker_distance >= p->robot_radius) {
+            say(why, n, "kicker_distance = %g m: must be less than robot_radius = %g m",
+                p->kicker_distance, p->robot_radius);
+            return SSLRL_EINVAL;
+        }
+        double chord = sqrt(p->robot_radius * p->robot_radius -
+                            p->kicker_distance * p->kicker_distance);
+        if (p->kicker_half_width > chord) {
+            say(why, n, "kicker_half_width = %g m: the plate must fit the robot's body (at most "
+                "%g m at kicker_distance = %g m)", p->kicker_half_width, chord,
+                p->kicker_distance);
+            return SSLRL_EINVAL;
+        }
+        if (p->kick_speed > p->ball_max_speed) {
+            say(why, n, "kick_speed = %g m/s: at most ball_max_speed = %g m/s", p->kick_speed,
+                p->ball_max_speed);
+            return SSLRL_EINVAL;
+        }
+    }
+    double decisions = p->episode_limit / p->decision_step;
+    if (decisions < 1 || decisions > MAX_DECISIONS) {
+        say(why, n, "episode_limit = %g s: must be 1..%d decision steps of %g s",
+            p->episode_limit, MAX_DECISIONS, p->decision_step);
+        return SSLRL_EINVAL;
+    }
+    return SSLRL_OK;
+}
+
+int sslrl_world_params_validate(const sslrl_world_params *p, char *why, size_t whylen)
+{
+    say(why, whylen, "%s", "");
+    if (!p) {
+        say(why, whylen, "no world parameters");
+        return SSLRL_EINVAL;
+    }
+    const int shape = (int)p->field.defense_shape, model = p->robot_model;
+    if (shape != SSLRL_DEFENSE_ROUNDED && shape != SSLRL_DEFENSE_RECT) {
+        say(why, whylen, "field.defense_shape = %d: not %d (rounded) or %d (rectangle)", shape,
+            SSLRL_DEFENSE_ROUNDED, SSLRL_DEFENSE_RECT);
+        return SSLRL_EINVAL;
+    }
+    if (model != SSLRL_ROBOT_PAPER && model != SSLRL_ROBOT_SSL) {
+        say(why, whylen, "robot_model = %d: not %d (paper) or %d (ssl)", model, SSLRL_ROBOT_PAPER,
+            SSLRL_ROBOT_SSL);
+        return SSLRL_EINVAL;
+    }
+    for (size_t i = 0; i < N_BOUNDS; i++) {
+        const param_bound *b = &param_bounds[i];
+        double v = param_get(p, b);
+        int used = (b->shape < 0 || b->shape == shape) && (b->model < 0 || b->model == model);
+        if (!isfinite(v) || (used && !(v >= b->lo && v <= b->hi))) {
+            if (!isfinite(v) || !used)
+                say(why, whylen, "%s = %g: not a finite number", b->name, v);
+            else
+                say(why, whylen, "%s = %g%s%s: outside its bounds [%g, %g]%s%s", b->name, v,
+                    b->unit[0] ? " " : "", b->unit, b->lo, b->hi, b->unit[0] ? " " : "",
+                    b->unit);
+            return SSLRL_EINVAL;
+        }
+    }
+    return check_relations(p, why, whylen);
+}
 
 int sslrl_world_params_check(const sslrl_world_params *p)
 {
-    if (!p)
-        return SSLRL_EINVAL;
-    const sslrl_field *f = &p->field;
-    if (!pos(f->length) || !pos(f->width) || !pos(f->goal_width) || !pos(f->goal_depth) ||
-        !pos(f->goal_wall) || !pos(f->boundary) || f->goal_width >= f->width)
-        return SSLRL_EINVAL;
-    if (f->defense_shape == SSLRL_DEFENSE_ROUNDED) {
-        if (!pos(f->defense_radius) || !isfinite(f->defense_stretch) || f->defense_stretch < 0)
-            return SSLRL_EINVAL;
-    } else if (f->defense_shape == SSLRL_DEFENSE_RECT) {
-        if (!pos(f->defense_width) || !pos(f->defense_depth))
-            return SSLRL_EINVAL;
-    } else {
-        return SSLRL_EINVAL;
-    }
-    if (!pos(p->ball_radius) || !pos(p->ball_mass) || !isfinite(p->ball_decel) || p->ball_decel < 0 ||
-        !pos(p->ball_max_speed) || !pos(p->robot_radius) || !pos(p->robot_height) ||
-        !pos(p->kicker_half_width) || !isfinite(p->kick_reach) || p->kick_reach < 0 ||
-        !pos(p->kick_force) || !pos(p->kick_duration) || !pos(p->substep) ||
-        !pos(p->decision_step) || !isfinite(p->wall_restitution) || !isfinite(p->robot_restitution) ||
-        p->wall_restitution < 0 || p->wall_restitution > 1 || p->robot_restitution < 0 ||
-        p->robot_restitution > 1 || !pos(p->keeper_max_speed) || !pos(p->keeper_max_accel) ||
-        !isfinite(p->keeper_reaction) || p->keeper_reaction < 0 || !pos(p->episode_limit))
-        return SSLRL_EINVAL;
-    double n = p->decision_step / p->substep;
-    if (fabs(n - floor(n + 0.5)) > 1e-9 || n < 1 || n > SSLRL_MAX_SUBSTEPS)
-        return SSLRL_EINVAL;
-    if (p->robot_model == SSLRL_ROBOT_PAPER)
-        return SSLRL_OK;
-    if (p->robot_model != SSLRL_ROBOT_SSL || !pos(p->robot_accel) || !pos(p->robot_alpha) ||
-        !pos(p->kicker_distance) || p->kicker_distance >= p->robot_radius || !pos(p->kick_zone) ||
-        !pos(p->kick_speed) || p->kick_speed > p->ball_max_speed || !isfinite(p->kick_damp) ||
-        p->kick_damp < 0 || p->kick_damp > 1 || !pos(p->ball_slide_decel) ||
-        !pos(p->ball_spin_gain) || !isfinite(p->ball_drag) || p->ball_drag < 0 ||
-        !isfinite(p->robot_friction) || p->robot_friction < 0 ||
-        p->kicker_half_width > sqrt(p->robot_radius * p->robot_radius -
-                                    p->kicker_distance * p->kicker_distance))
-        return SSLRL_EINVAL;
-    return SSLRL_OK;
+    return sslrl_world_params_validate(p, NULL, 0);
 }
 
 /* ---- small geometry helpers ----------------------------------------------- */

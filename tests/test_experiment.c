@@ -8,6 +8,7 @@
 
 #include <math.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "sslrl/error.h"
 #include "sslrl/experiment.h"
@@ -237,6 +238,48 @@ static void test_starts(void **st)
     assert_int_equal(sslrl_experiment_start(NULL, &P, 1, &a), SSLRL_EINVAL);
 }
 
+/* Fields that leave no room for an episode are refused at once (before
+ * the fix, the start's rejection sampling looped for ever on them); the
+ * smallest field with the largest defense area the bounds allow still
+ * gives starts. */
+static void test_degenerate_fields(void **st)
+{
+    (void)st;
+    sslrl_experiment e;
+    sslrl_experiment_get(3, &e);
+    sslrl_state s, before;
+    memset(&s, 0x5A, sizeof s);
+    before = s;
+    alarm(20);
+    sslrl_world_params p = P;
+    p.field.defense_radius = 4.0; /* covers the attacking half */
+    assert_int_equal(sslrl_experiment_start(&e, &p, 1, &s), SSLRL_EINVAL);
+    p = P;
+    p.field.length = 0.3; /* a tiny field */
+    p.field.width = 0.3;
+    assert_int_equal(sslrl_experiment_start(&e, &p, 1, &s), SSLRL_EINVAL);
+    sslrl_world_params_default(&p, SSLRL_FIELD_DIV_B);
+    p.field.defense_depth = 4.4; /* a rectangle to the halfway line */
+    assert_int_equal(sslrl_experiment_start(&e, &p, 1, &s), SSLRL_EINVAL);
+    assert_memory_equal(&s, &before, sizeof s);
+    /* the tightest field that passes */
+    sslrl_world_params_default(&p, SSLRL_FIELD_DIV_B);
+    p.field.length = 2.0;
+    p.field.width = 1.5;
+    p.field.goal_width = 0.5;
+    p.field.defense_depth = 0.5;
+    p.field.defense_width = 1.4;
+    assert_int_equal(sslrl_world_params_check(&p), SSLRL_OK);
+    for (uint64_t seed = 0; seed < 200; seed++) {
+        assert_int_equal(sslrl_experiment_start(&e, &p, seed, &s), SSLRL_OK);
+        assert_false(sslrl_field_in_defense(&p.field, s.ball[0], s.ball[1]));
+        assert_false(sslrl_field_in_defense(&p.field, s.robot[0], s.robot[1]));
+    }
+    alarm(0);
+    assert_string_equal(sslrl_strerror(SSLRL_ENOSTART),
+                        "no room on the field to place an episode's start");
+}
+
 static void test_costs(void **st)
 {
     (void)st;
@@ -308,6 +351,7 @@ int main(void)
         cmocka_unit_test(test_features_hand_computed),
         cmocka_unit_test(test_target_rule),
         cmocka_unit_test(test_starts),
+        cmocka_unit_test(test_degenerate_fields),
         cmocka_unit_test(test_costs),
         cmocka_unit_test(test_kick_step_is_terminal),
         cmocka_unit_test(test_scripted_baseline_scores),

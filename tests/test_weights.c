@@ -82,32 +82,38 @@ static void fill_meta(sslrl_weights_meta *m, int experiment)
 {
     memset(m, 0, sizeof *m);
     m->experiment = experiment;
+    /* A physically valid world (the loader checks the bounds) whose every
+     * value differs from the others and from the defaults, most of them not
+     * exactly representable in decimal. */
     sslrl_field *f = &m->world.field;
-    double v = 1.0;
-    f->length = v += 0.125;
-    f->width = v += 0.125;
-    f->goal_width = v += 0.125;
-    f->goal_depth = v += 0.125;
-    f->goal_wall = v += 0.125;
-    f->boundary = v += 0.125;
+    f->length = 6.125;
+    f->width = 4.25;
+    f->goal_width = 2.2 / 3.0;
+    f->goal_depth = 0.55 / 3.0;
+    f->goal_wall = 0.07 / 3.0;
+    f->boundary = 0.8 / 3.0;
     f->defense_shape = SSLRL_DEFENSE_RECT;
-    f->defense_radius = v += 0.125;
-    f->defense_stretch = v += 0.125;
-    f->defense_width = v += 0.125;
-    f->defense_depth = v += 0.125;
+    f->defense_radius = 2.5 / 3.0; /* unused by a rectangle, but carried */
+    f->defense_stretch = 1.1 / 3.0;
+    f->defense_width = 3.5 / 3.0;
+    f->defense_depth = 1.9 / 3.0;
     sslrl_world_params *w = &m->world;
     double *d[] = {&w->ball_radius, &w->ball_mass, &w->ball_decel, &w->ball_max_speed,
                    &w->robot_radius, &w->robot_height, &w->kicker_half_width, &w->kick_reach,
                    &w->kick_force, &w->kick_duration, &w->substep, &w->decision_step,
                    &w->wall_restitution, &w->robot_restitution, &w->keeper_max_speed,
                    &w->keeper_max_accel, &w->keeper_reaction, &w->episode_limit};
+    const double thirds[] = {0.065, 0.14, 1.6, 20.0, 0.28, 0.46, 0.13, 0.032, 151.0,
+                             0.016, 0.01, 0.1, 1.6, 0.8, 6.1, 12.1, 0.16, 30.1};
     for (size_t i = 0; i < sizeof d / sizeof d[0]; i++)
-        *d[i] = (v += 0.125) / 3.0; /* not exactly representable in decimal */
+        *d[i] = thirds[i] / 3.0;
+    /* the ssl model's parameters, carried by a paper-model world too */
     double *r[] = {&w->robot_accel, &w->robot_alpha, &w->kicker_distance, &w->kick_zone,
                    &w->kick_speed, &w->kick_damp, &w->ball_slide_decel, &w->ball_spin_gain,
                    &w->ball_drag, &w->robot_friction};
+    const double sevenths[] = {16.1, 231.0, 0.52, 0.22, 39.0, 1.4, 60.0, 17.5, 5.7, 5.6};
     for (size_t i = 0; i < sizeof r / sizeof r[0]; i++)
-        *r[i] = (v += 0.125) / 7.0;
+        *r[i] = sevenths[i] / 7.0;
     w->robot_model = SSLRL_ROBOT_PAPER;
     m->train.seed = 0xFEDCBA9876543210ull;
     m->train.episodes = 65;
@@ -455,8 +461,8 @@ static void test_layout(void **state)
     const uint8_t rect[4] = {1, 0, 0, 0}, s8[4] = {8, 0, 0, 0};
     assert_memory_equal(b + OFF_SHAPE, rect, 4);
     assert_memory_equal(b + OFF_SIZES + 4, s8, 4);
-    /* field.length = 1.125 = 0x3FF2000000000000, little-endian */
-    const uint8_t len_bytes[8] = {0, 0, 0, 0, 0, 0, 0xF2, 0x3F};
+    /* field.length = 6.125 = 0x4018800000000000, little-endian */
+    const uint8_t len_bytes[8] = {0, 0, 0, 0, 0, 0x80, 0x18, 0x40};
     assert_memory_equal(b + OFF_WORLD, len_bytes, 8);
     /* seed, little-endian */
     const uint8_t seed[8] = {0x10, 0x32, 0x54, 0x76, 0x98, 0xBA, 0xDC, 0xFE};
@@ -740,6 +746,148 @@ static void test_impossible_contents(void **state)
     free(orig);
 }
 
+/* ---- physically impossible contents (valid checksum) --------------------------- */
+
+/* Byte offset of a world double in the file: the 6 field doubles, the
+ * shape, the 4 defense doubles, then the 18 world doubles of world.h. */
+static size_t world_at(int field_index, int world_index)
+{
+    if (field_index >= 0)
+        return field_index < 6 ? OFF_WORLD + 8 * (size_t)field_index
+                               : OFF_SHAPE + 4 + 8 * (size_t)(field_index - 6);
+    return OFF_WORLD + 84 + 8 * (size_t)world_index;
+}
+
+enum { F_LENGTH, F_WIDTH, F_GOAL_WIDTH, F_GOAL_DEPTH, F_GOAL_WALL, F_BOUNDARY, F_DEF_RADIUS,
+       F_DEF_STRETCH, F_DEF_WIDTH, F_DEF_DEPTH };
+enum { W_BALL_RADIUS, W_BALL_MASS, W_BALL_DECEL, W_BALL_MAX_SPEED, W_ROBOT_RADIUS,
+       W_ROBOT_HEIGHT, W_KICKER_HALF, W_KICK_REACH, W_KICK_FORCE, W_KICK_DURATION, W_SUBSTEP,
+       W_DECISION, W_WALL_REST, W_ROBOT_REST, W_KEEPER_SPEED, W_KEEPER_ACCEL, W_KEEPER_REACT,
+       W_EPISODE };
+
+/* Files whose checksum is right but whose numbers no world can have: each
+ * class of the header mutations that once aborted ODE, hung an episode's
+ * start or were accepted silently. Every one is refused, with the field
+ * and the bound in the message. */
+static void test_unphysical_contents(void **state)
+{
+    fixture *f = *state;
+    size_t len;
+    uint8_t *orig = saved_file(f->path, &len);
+    uint8_t *b = malloc(len);
+    assert_non_null(b);
+    const size_t sc0 = off_norm() + 8 * (size_t)nf(3);
+    struct {
+        const char *cls;
+        size_t off;
+        double d;
+        const char *text;
+    } cases[] = {
+        {"mass", world_at(-1, W_BALL_MASS), 1e-300, "ball_mass = 1e-300 kg: outside its bounds [0.01, 1] kg"},
+        {"mass", world_at(-1, W_BALL_MASS), 5e3, "ball_mass"},
+        {"mass", world_at(-1, W_BALL_MASS), -0.046, "ball_mass"},
+        {"size", world_at(-1, W_BALL_RADIUS), 1e-200, "ball_radius"},
+        {"size", world_at(-1, W_BALL_RADIUS), 0.5, "ball_radius"},
+        {"size", world_at(-1, W_ROBOT_RADIUS), 1e10, "robot_radius"},
+        {"size", world_at(-1, W_ROBOT_HEIGHT), 0.0, "robot_height"},
+        {"size", world_at(-1, W_KICKER_HALF), 0.2, "kicker_half_width"}, /* wider than the robot */
+        {"field", world_at(F_LENGTH, -1), 1e-3, "field.length"},
+        {"field", world_at(F_WIDTH, -1), 1e300, "field.width"},
+        {"field", world_at(F_GOAL_WIDTH, -1), 1e-9, "field.goal_width"},
+        {"field", world_at(F_GOAL_WIDTH, -1), 4.5, "narrower than field.width"},
+        {"field", world_at(F_BOUNDARY, -1), -1.0, "field.boundary"},
+        {"defense", world_at(F_DEF_DEPTH, -1), 3.0, "halfway line"},
+        {"defense", world_at(F_DEF_DEPTH, -1), 1e9, "field.defense_depth"},
+        {"defense", world_at(F_DEF_WIDTH, -1), 4.3, "field.defense_width"},
+        {"steps", world_at(-1, W_SUBSTEP), 1e-300, "substep"},
+        {"steps", world_at(-1, W_SUBSTEP), 0.0071, "whole number"},
+        {"steps", world_at(-1, W_SUBSTEP), 1e-4, "decision_step"}, /* 333 substeps */
+        {"steps", world_at(-1, W_DECISION), 1e300, "decision_step"},
+        {"steps", world_at(-1, W_EPISODE), 1e300, "episode_limit"},
+        {"steps", world_at(-1, W_EPISODE), 1e-3, "episode_limit"},
+        {"steps", world_at(-1, W_KICK_DURATION), 0.09, "kick_duration"},
+        {"keeper", world_at(-1, W_KEEPER_SPEED), 0.0, "keeper_max_speed"},
+        {"keeper", world_at(-1, W_KEEPER_ACCEL), 1e9, "keeper_max_accel"},
+        {"keeper", world_at(-1, W_KEEPER_REACT), -1.0, "keeper_reaction"},
+        {"ball", world_at(-1, W_BALL_DECEL), -2.0, "ball_decel"},
+        {"ball", world_at(-1, W_BALL_MAX_SPEED), 0.0, "ball_max_speed"},
+        {"ball", world_at(-1, W_WALL_REST), 2.0, "wall_restitution"},
+        {"ball", world_at(-1, W_ROBOT_REST), -0.5, "robot_restitution"},
+        {"kick", world_at(-1, W_KICK_FORCE), 1e12, "kick_force"},
+        {"kick", world_at(-1, W_KICK_REACH), 5.0, "kick_reach"},
+        {"train", OFF_META + 16, 0.0, "train.gamma = 0 is outside (0, 1]"},
+        {"train", OFF_META + 16, 1.5, "train.gamma"},
+        {"train", OFF_META + 40, 1e9, "train.lr"},
+        {"net", sc0, 1e-300, "normalisation of input 0"},
+        {"net", off_params() + 8 * 3, 1e300, "parameter 3"},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        memcpy(b, orig, len);
+        put_f64_at(b, cases[i].off, cases[i].d);
+        fix_crc(b, len);
+        write_all(f->path, b, len);
+        expect_load(f->path, 0, SSLRL_EFORMAT, cases[i].text);
+    }
+    /* the rounded defense area of the paper's field, grown over the field */
+    memcpy(b, orig, len);
+    put_u32_at(b, OFF_SHAPE, SSLRL_DEFENSE_ROUNDED);
+    put_f64_at(b, world_at(F_DEF_RADIUS, -1), 2.9);
+    fix_crc(b, len);
+    write_all(f->path, b, len);
+    expect_load(f->path, 0, SSLRL_EFORMAT, "field.defense_radius = 2.9 m: the defense area");
+    free(b);
+    free(orig);
+}
+
+/* A FIFO named like a weights file: refused at once, never waited on. */
+static void test_fifo_refused(void **state)
+{
+    fixture *f = *state;
+    char fifo[192];
+    snprintf(fifo, sizeof fifo, "%s/exp1.sslrlw", f->dir);
+    assert_int_equal(mkfifo(fifo, 0644), 0);
+    alarm(10); /* before the fix, open() waited for a writer forever */
+    expect_load(fifo, 0, SSLRL_EIO, "not a regular file");
+    alarm(0);
+    unlink(fifo);
+}
+
+/* The in-memory parser: the same result as the file, the same refusals. */
+static void test_parse_buffer(void **state)
+{
+    fixture *f = *state;
+    size_t len;
+    uint8_t *b = saved_file(f->path, &len);
+    sslrl_mlp *a = NULL, *m = NULL;
+    sslrl_weights_meta ma, mb;
+    char err[256];
+    assert_int_equal(sslrl_weights_load(f->path, 3, 2, &a, &ma, err, sizeof err), SSLRL_OK);
+    assert_int_equal(sslrl_weights_parse(b, len, "mem", 3, 2, &m, &mb, err, sizeof err),
+                     SSLRL_OK);
+    assert_string_equal(err, "");
+    assert_meta_equal(&ma, &mb);
+    assert_int_equal(sslrl_mlp_n_params(a), sslrl_mlp_n_params(m));
+    assert_memory_equal(sslrl_mlp_params_const(a), sslrl_mlp_params_const(m),
+                        sslrl_mlp_n_params(m) * sizeof(double));
+    sslrl_mlp_destroy(a);
+    sslrl_mlp_destroy(m);
+    m = NULL;
+    assert_int_equal(sslrl_weights_parse(b, len - 1, "mem", 3, 2, &m, NULL, err, sizeof err),
+                     SSLRL_ETRUNCATED);
+    assert_non_null(strstr(err, "mem: truncated"));
+    assert_int_equal(sslrl_weights_parse(NULL, 0, NULL, 0, 1, &m, NULL, err, sizeof err),
+                     SSLRL_ETRUNCATED);
+    assert_non_null(strstr(err, "(buffer)"));
+    assert_int_equal(sslrl_weights_parse(b, len, "mem", 1, 1, &m, NULL, err, sizeof err),
+                     SSLRL_EMISMATCH);
+    assert_int_equal(sslrl_weights_parse(NULL, 4, "mem", 0, 1, &m, NULL, err, sizeof err),
+                     SSLRL_EINVAL);
+    assert_int_equal(sslrl_weights_parse(b, len, "mem", 0, 0, &m, NULL, err, sizeof err),
+                     SSLRL_EINVAL);
+    assert_null(m);
+    free(b);
+}
+
 static void test_unreadable(void **state)
 {
     fixture *f = *state;
@@ -796,6 +944,9 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_version, setup, teardown),
         cmocka_unit_test_setup_teardown(test_wrong_experiment, setup, teardown),
         cmocka_unit_test_setup_teardown(test_impossible_contents, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_unphysical_contents, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_fifo_refused, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_parse_buffer, setup, teardown),
         cmocka_unit_test_setup_teardown(test_unreadable, setup, teardown),
         cmocka_unit_test_setup_teardown(test_load_invalid, setup, teardown),
     };

@@ -9,6 +9,7 @@
 
 #include <math.h>
 #include <pthread.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "sslrl/error.h"
@@ -145,6 +146,156 @@ static void test_params_check(void **st)
     assert_int_equal(sslrl_world_params_check(NULL), SSLRL_EINVAL);
     assert_int_equal(sslrl_world_create(&P, NULL), SSLRL_EINVAL);
     sslrl_world_destroy(NULL);
+}
+
+/* Every parameter out of its bounds is refused, with its name and the
+ * bound in the reason; every preset passes; a world that passes can be
+ * built (ODE never asserts on it). */
+static void test_params_bounds(void **st)
+{
+    (void)st;
+    char why[256];
+    for (int preset = SSLRL_FIELD_PAPER; preset <= SSLRL_FIELD_DIV_A; preset++) {
+        sslrl_world_params p;
+        sslrl_world_params_default(&p, (sslrl_field_preset)preset);
+        assert_int_equal(sslrl_world_params_validate(&p, why, sizeof why), SSLRL_OK);
+        assert_string_equal(why, "");
+    }
+    for (int preset = SSLRL_FIELD_PAPER; preset <= SSLRL_FIELD_DIV_A; preset++) {
+        sslrl_world_params p;
+        sslrl_world_params_init(&p, (sslrl_field_preset)preset, SSLRL_ROBOT_SSL);
+        assert_int_equal(sslrl_world_params_validate(&p, why, sizeof why), SSLRL_OK);
+        p.kick_speed = 1e9;
+        assert_int_equal(sslrl_world_params_validate(&p, why, sizeof why), SSLRL_EINVAL);
+        assert_non_null(strstr(why, "kick_speed = 1e+09 m/s: outside its bounds"));
+        sslrl_world_params_init(&p, (sslrl_field_preset)preset, SSLRL_ROBOT_SSL);
+        p.kick_speed = 7.0; /* over the 6.5 m/s rule */
+        assert_int_equal(sslrl_world_params_validate(&p, why, sizeof why), SSLRL_EINVAL);
+        assert_non_null(strstr(why, "ball_max_speed"));
+        sslrl_world_params_init(&p, (sslrl_field_preset)preset, SSLRL_ROBOT_SSL);
+        p.kicker_distance = 0.095; /* in front of the body */
+        assert_int_equal(sslrl_world_params_validate(&p, why, sizeof why), SSLRL_EINVAL);
+        assert_non_null(strstr(why, "kicker_distance"));
+        sslrl_world_params_init(&p, (sslrl_field_preset)preset, SSLRL_ROBOT_SSL);
+        p.robot_model = 5;
+        assert_int_equal(sslrl_world_params_validate(&p, why, sizeof why), SSLRL_EINVAL);
+        assert_non_null(strstr(why, "robot_model"));
+    }
+    /* the paper model carries the ssl model's parameters unused */
+    sslrl_world_params q = P;
+    q.robot_accel = 1e9;
+    assert_int_equal(sslrl_world_params_validate(&q, why, sizeof why), SSLRL_OK);
+    q.robot_accel = NAN;
+    assert_int_equal(sslrl_world_params_validate(&q, why, sizeof why), SSLRL_EINVAL);
+#define M(m) {offsetof(sslrl_world_params, m), #m}
+    static const struct { size_t off; const char *name; } fields[] = {
+        M(field.length), M(field.width), M(field.goal_width), M(field.goal_depth),
+        M(field.goal_wall), M(field.boundary), M(field.defense_radius),
+        M(field.defense_stretch), M(ball_radius), M(ball_mass), M(ball_decel),
+        M(ball_max_speed), M(robot_radius), M(robot_height), M(kicker_half_width),
+        M(kick_reach), M(kick_force), M(kick_duration), M(substep), M(decision_step),
+        M(wall_restitution), M(robot_restitution), M(keeper_max_speed), M(keeper_max_accel),
+        M(keeper_reaction), M(episode_limit),
+    };
+#undef M
+    const double bad[] = {NAN, INFINITY, -1e300, 1e300, -1.0, 1e-300};
+    for (size_t i = 0; i < sizeof fields / sizeof fields[0]; i++) {
+        for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+            sslrl_world_params p = P; /* paper: a rounded defense area */
+            double v = bad[k];
+            memcpy((char *)&p + fields[i].off, &v, sizeof v);
+            if (sslrl_world_params_validate(&p, why, sizeof why) == SSLRL_OK) {
+                /* only a zero-or-more parameter may take the tiny value */
+                assert_true(v == 1e-300);
+                assert_true(!strcmp(fields[i].name, "ball_decel") ||
+                            !strcmp(fields[i].name, "kick_reach") ||
+                            !strcmp(fields[i].name, "field.defense_stretch") ||
+                            !strcmp(fields[i].name, "wall_restitution") ||
+                            !strcmp(fields[i].name, "robot_restitution") ||
+                            !strcmp(fields[i].name, "keeper_reaction"));
+                continue;
+            }
+            assert_int_equal(sslrl_world_params_check(&p), SSLRL_EINVAL);
+            if (!strstr(why, fields[i].name))
+                fail_msg("%s = %g: the reason \"%s\" does not name it", fields[i].name, v, why);
+            sslrl_world *w = NULL;
+            assert_int_equal(sslrl_world_create(&p, &w), SSLRL_EINVAL);
+            assert_null(w);
+        }
+    }
+    /* the bound itself is in the reason */
+    sslrl_world_params p = P;
+    p.ball_mass = 1e-30;
+    assert_int_equal(sslrl_world_params_validate(&p, why, sizeof why), SSLRL_EINVAL);
+    assert_string_equal(why, "ball_mass = 1e-30 kg: outside its bounds [0.01, 1] kg");
+    /* the unused shape's sizes are carried, but must be finite */
+    p = P;
+    p.field.defense_width = 1e9;
+    assert_int_equal(sslrl_world_params_validate(&p, why, sizeof why), SSLRL_OK);
+    p.field.defense_width = NAN;
+    assert_int_equal(sslrl_world_params_validate(&p, why, sizeof why), SSLRL_EINVAL);
+    assert_non_null(strstr(why, "field.defense_width"));
+    p = P;
+    p.field.defense_shape = (sslrl_defense_shape)3;
+    assert_int_equal(sslrl_world_params_validate(&p, why, sizeof why), SSLRL_EINVAL);
+    assert_non_null(strstr(why, "field.defense_shape"));
+    /* a tiny message buffer is terminated, never overrun */
+    char tiny[5];
+    p = P;
+    p.ball_mass = 0;
+    assert_int_equal(sslrl_world_params_validate(&p, tiny, sizeof tiny), SSLRL_EINVAL);
+    assert_int_equal(strlen(tiny), 4);
+    assert_int_equal(sslrl_world_params_validate(&p, NULL, 0), SSLRL_EINVAL);
+    assert_int_equal(sslrl_world_params_validate(NULL, why, sizeof why), SSLRL_EINVAL);
+}
+
+/* Geometry that leaves no room to place an episode, and the other
+ * relations between parameters. */
+static void test_params_relations(void **st)
+{
+    (void)st;
+    char why[256];
+    sslrl_world_params p = P;
+    p.field.defense_radius = 2.9; /* reaches past the halfway line's 0.5 m margin */
+    assert_int_equal(sslrl_world_params_validate(&p, why, sizeof why), SSLRL_EINVAL);
+    assert_non_null(strstr(why, "field.defense_radius = 2.9 m"));
+    assert_non_null(strstr(why, "halfway line"));
+    p = P;
+    p.field.defense_stretch = 3.0; /* wider than the field */
+    assert_int_equal(sslrl_world_params_validate(&p, why, sizeof why), SSLRL_EINVAL);
+    assert_non_null(strstr(why, "narrower than field.width"));
+    p = P;
+    p.field.goal_width = 4.03; /* with its walls, wider than the 4.05 m field */
+    assert_int_equal(sslrl_world_params_validate(&p, why, sizeof why), SSLRL_EINVAL);
+    assert_non_null(strstr(why, "field.goal_width"));
+    sslrl_world_params_default(&p, SSLRL_FIELD_DIV_B);
+    p.field.defense_depth = 4.1;
+    assert_int_equal(sslrl_world_params_validate(&p, why, sizeof why), SSLRL_EINVAL);
+    assert_non_null(strstr(why, "field.defense_depth"));
+    p = P;
+    p.kicker_half_width = 0.1; /* wider than the robot's radius */
+    assert_int_equal(sslrl_world_params_validate(&p, why, sizeof why), SSLRL_EINVAL);
+    assert_non_null(strstr(why, "kicker_half_width"));
+    p = P;
+    p.ball_radius = 0.1;
+    p.field.goal_width = 0.15;
+    assert_int_equal(sslrl_world_params_validate(&p, why, sizeof why), SSLRL_EINVAL);
+    assert_non_null(strstr(why, "ball_radius"));
+    p = P;
+    p.substep = 1e-4; /* 500 substeps per decision */
+    assert_int_equal(sslrl_world_params_validate(&p, why, sizeof why), SSLRL_EINVAL);
+    assert_non_null(strstr(why, "decision_step"));
+    p = P;
+    p.kick_duration = 0.08;
+    assert_int_equal(sslrl_world_params_validate(&p, why, sizeof why), SSLRL_EINVAL);
+    assert_non_null(strstr(why, "kick_duration"));
+    p = P;
+    p.decision_step = 0.001;
+    p.substep = 0.001;
+    p.kick_duration = 0.001;
+    p.episode_limit = 500; /* 500000 decisions */
+    assert_int_equal(sslrl_world_params_validate(&p, why, sizeof why), SSLRL_EINVAL);
+    assert_non_null(strstr(why, "episode_limit"));
 }
 
 static void test_bad_state_and_command(void **st)
@@ -596,6 +747,8 @@ int main(void)
         cmocka_unit_test(test_presets),
         cmocka_unit_test(test_defense_border),
         cmocka_unit_test(test_params_check),
+        cmocka_unit_test(test_params_bounds),
+        cmocka_unit_test(test_params_relations),
         cmocka_unit_test(test_bad_state_and_command),
         cmocka_unit_test(test_kick_in_front),
         cmocka_unit_test(test_kick_speed_capped),

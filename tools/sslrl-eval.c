@@ -121,8 +121,10 @@ static int set_up(options *o, policy *pl)
         }
         sslrl_field_preset_get(preset, &pl->p.field);
     }
-    if (sslrl_world_params_check(&pl->p) != SSLRL_OK) {
-        fprintf(stderr, "sslrl-eval: %s: the world parameters in the file are not usable\n", o->path);
+    char why[256];
+    if (sslrl_world_params_validate(&pl->p, why, sizeof why) != SSLRL_OK) {
+        fprintf(stderr, "sslrl-eval: %s: world parameter %s\n", o->path ? o->path : "(scripted)",
+                why);
         return 1;
     }
     sslrl_experiment_for_world((int)o->exp_id, &pl->p, &pl->e);

@@ -20,7 +20,8 @@ enum {
     SSLRL_ECHECKSUM = -6,  /* a weights file whose checksum does not match */
     SSLRL_ETRUNCATED = -7, /* a weights file that ends early */
     SSLRL_EMISMATCH = -8,  /* a weights file for another experiment or net shape */
-    SSLRL_ETHREAD = -9     /* a worker thread could not be started */
+    SSLRL_ETHREAD = -9,    /* a worker thread could not be started */
+    SSLRL_ENOSTART = -10   /* no episode start state found: the field leaves no room */
 };
 
 /* A static, human-readable name for a return code ("invalid argument", ...).

@@ -95,7 +95,9 @@ int sslrl_experiment_is_kick(const sslrl_experiment *e, int a);
  * inside the field, heading uniform; moving ball 0.5-1.5 m/s in a uniform
  * direction; confined keeper on the goal line between the posts, smarter
  * keeper at the goal centre. The same seed always gives the same start.
- * Returns SSLRL_OK or SSLRL_EINVAL. */
+ * Returns SSLRL_OK, SSLRL_EINVAL (NULL, or p fails sslrl_world_params_check())
+ * or SSLRL_ENOSTART when 10000 draws of the ball (or then of the robot)
+ * found no allowed place; *out is written only on success. */
 int sslrl_experiment_start(const sslrl_experiment *e, const sslrl_world_params *p,
                            uint64_t seed, sslrl_state *out);
 

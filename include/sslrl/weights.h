@@ -66,11 +66,25 @@ int sslrl_weights_save(const char *path, const sslrl_mlp *m, const sslrl_weights
  * SSLRL_EMISMATCH (other experiment, or inputs != the experiment's
  * n_features) or SSLRL_ENOMEM, leaves *out and *meta untouched, and writes
  * a one-line explanation starting with the path into err (errlen bytes,
- * may be NULL / 0; "" on success). The world parameters need only be
- * finite, not physically valid (see sslrl_world_params_check()). */
+ * may be NULL / 0; "" on success). Every number is range-checked before
+ * anything is built from it: the world parameters against their physical
+ * bounds (sslrl_world_params_validate(), whose reason the message
+ * carries), the training record's rates and counts, the normalisation
+ * (|offset| <= 1e6, 1e-6 <= |scale| <= 1e6) and the net's parameters
+ * (|p| <= 1e6); any of these is SSLRL_EFORMAT. The file is opened without
+ * blocking (O_NONBLOCK): a FIFO, a device or a directory is refused
+ * (SSLRL_EIO, "not a regular file") without waiting for a writer. */
 int sslrl_weights_load(const char *path, int expect_experiment, int max_batch,
                        sslrl_mlp **out, sslrl_weights_meta *meta,
                        char *err, size_t errlen);
+
+/* sslrl_weights_load() on the len bytes at buf instead of a file: the same
+ * checks, return codes and messages, which start with name (NULL:
+ * "(buffer)"). buf is only read, and may be NULL when len is 0. For
+ * weights that come from elsewhere than a file, and for fuzzing. */
+int sslrl_weights_parse(const void *buf, size_t len, const char *name, int expect_experiment,
+                        int max_batch, sslrl_mlp **out, sslrl_weights_meta *meta, char *err,
+                        size_t errlen);
 
 #ifdef __cplusplus
 }

@@ -30,6 +30,7 @@
 #ifndef SSLRL_WORLD_H
 #define SSLRL_WORLD_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 #ifdef __cplusplus
@@ -146,8 +147,21 @@ void sslrl_world_params_default(sslrl_world_params *p, sslrl_field_preset preset
 /* Fills *p with the defaults of robot model `model` on the given field. */
 void sslrl_world_params_init(sslrl_world_params *p, sslrl_field_preset preset,
                              sslrl_robot_model model);
-/* Checks that every parameter is finite, positive where it must be and that
- * decision_step is a whole number of substeps. Returns SSLRL_OK or
+/* Checks every parameter against its physical bounds (one table in
+ * lib/world.c, listed in docs/WEIGHTS.md) and the relations between them:
+ * a goal narrower than the field, a defense area that ends at least 0.5 m
+ * before the halfway line (so that an episode can be placed), a ball that
+ * fits in the goal, a kicker no wider than the robot, a decision step of
+ * 1..100 whole substeps, a kick no longer than a decision step, an episode
+ * limit of 1..100000 decision steps; for the ssl model also a kicker plate
+ * inside the body and a kick speed within ball_max_speed (the ssl model's
+ * own parameters are carried unused by the paper model and need only be
+ * finite there). A world that passes never makes ODE
+ * assert. Returns SSLRL_OK, or SSLRL_EINVAL and a one-line reason that
+ * names the parameter and its bound in why (whylen bytes, may be NULL / 0;
+ * "" on success), e.g. "ball_mass = 1e-30 kg: outside its bounds [0.01, 1] kg". */
+int sslrl_world_params_validate(const sslrl_world_params *p, char *why, size_t whylen);
+/* sslrl_world_params_validate() without the reason. Returns SSLRL_OK or
  * SSLRL_EINVAL. */
 int sslrl_world_params_check(const sslrl_world_params *p);
 
