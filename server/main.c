@@ -1,18 +1,27 @@
 /* sslrl-server: the learned shooting skills over LCM (docs/SERVER.md).
  *
- * --threads decision threads (the main one included), each with its own
- * skill handles, share the work as leader and followers: one thread, the
- * leader, waits on the LCM descriptor; the others sleep on their own
- * eventfd. The leader takes what LCM has queued (bounded per turn) into
- * per-robot slots and, before it starts deciding, hands the leadership to
- * an idle follower, so a request that arrives meanwhile is taken at once
- * and only one thread wakes per message. A request that decodes is
- * validated at once; a valid one goes into its robot's single slot, and a
- * slot already full is answered SUPERSEDED first: requests of one robot
- * are answered newest first and memory stays fixed. Slots are decided
- * oldest arrival first, and never two of one robot at a time, so a
- * robot's replies leave in order. The main thread also reads a signalfd
- * (SIGINT, SIGTERM, SIGHUP) and publishes the counters once a period.
+ * Threads. --threads decision threads, each with its own skill handles,
+ * share the work as leader and followers: one thread, the leader, waits on
+ * the LCM descriptor; the others sleep on their own eventfd. The leader
+ * takes what LCM has queued (bounded per turn) into per-robot slots and,
+ * before it starts deciding, hands the leadership to an idle follower, so
+ * a request that arrives meanwhile is taken at once and only one thread
+ * wakes per message. A request that decodes is validated at once; a valid
+ * one goes into its robot's single slot, and a slot already full is
+ * answered SUPERSEDED first: requests of one robot are answered newest
+ * first and memory stays fixed. Slots are decided oldest arrival first,
+ * and never two of one robot at a time, so a robot's replies leave in
+ * order.
+ *
+ * The main thread does nothing but wait on a signalfd (SIGINT, SIGTERM,
+ * SIGHUP, blocked from the program's first instruction by a preinit
+ * function) and publish the counters once a period, so a signal is
+ * handled within milliseconds whatever the load. A loader thread (normal
+ * priority even under --rt-priority) reads and checks the weights, at
+ * start and on SIGHUP, off the request path; a new set replaces the old
+ * one with one pointer swap. Every user of a set (a validation, a
+ * decision, a report) holds a reference, so decisions in flight finish on
+ * the weights they began with and the old set is freed after the last.
  */
 #include <errno.h>
 #include <getopt.h>
@@ -82,8 +91,9 @@ typedef struct worker {
 typedef struct server {
     options o;
     lcm_t *rx, *tx;
-    lcm_subscription_t *sub;
-    srv_skillset *set;     /* swapped only with rx_mu held and nothing in flight */
+    pthread_mutex_t set_mu;   /* cur and live_set.users */
+    pthread_cond_t set_cv;    /* a retired set's last user left */
+    struct live_set *cur;     /* the set new work uses */
     worker workers[MAX_THREADS];
     int n_workers;
     pthread_mutex_t lead_mu; /* leader, workers[].idle */
@@ -91,18 +101,56 @@ typedef struct server {
     atomic_int quit;
     uint64_t deadline_ns;
     uint64_t start_ns;
-    /* Lock order: rx_mu, then slots_mu or mu (never both of those). */
+    /* Lock order: rx_mu, then slots_mu, set_mu or mu (never two of those). */
     pthread_mutex_t rx_mu;    /* one thread at a time in lcm_handle */
-    pthread_mutex_t slots_mu; /* slots, n_in_flight, paused */
-    pthread_cond_t idle_cv;   /* n_in_flight dropped to 0 */
+    pthread_mutex_t slots_mu; /* slots */
     slot *slots;
-    int n_in_flight;
-    int paused;
+    /* the loader thread */
+    pthread_t loader;
+    pthread_mutex_t load_mu;  /* load_wanted, loader_quit */
+    pthread_cond_t load_cv;
+    int load_wanted;          /* a SIGHUP (or the start) asks for a load */
+    int loader_quit;
+    int initial_done_fd;      /* eventfd: the first load is done */
+    int initial_rc;           /* its result, and its message: */
+    char initial_err[1024];
     pthread_mutex_t mu;    /* tx publishing and the counters */
     srv_counters counters;
     int64_t last_requests;
     atomic_int internal_logged;
+    lcm_subscription_t *sub;
 } server;
+
+/* A loaded set and how many are using it. */
+typedef struct live_set {
+    srv_skillset *set;
+    int users;
+} live_set;
+
+/* ---- signals, before anything else ------------------------------------------ */
+
+/* SIGINT, SIGTERM and SIGHUP are blocked in the program's first instruction
+ * (a .preinit_array function runs before any library constructor and any
+ * thread), inherited blocked by every thread, and read from a signalfd by
+ * the main thread alone. */
+static void stop_signals(sigset_t *mask)
+{
+    sigemptyset(mask);
+    sigaddset(mask, SIGINT);
+    sigaddset(mask, SIGTERM);
+    sigaddset(mask, SIGHUP);
+}
+
+static void block_signals_first(int argc, char **argv, char **envp)
+{
+    (void)argc, (void)argv, (void)envp;
+    sigset_t mask;
+    stop_signals(&mask);
+    pthread_sigmask(SIG_BLOCK, &mask, NULL);
+}
+
+__attribute__((section(".preinit_array"), used))
+static void (*const preinit_block_signals)(int, char **, char **) = block_signals_first;
 
 /* ---- clocks ----------------------------------------------------------------- */
 
@@ -133,6 +181,47 @@ static uint64_t arrival_of(const lcm_recv_buf_t *rb)
         age_us = 1000000;
     uint64_t age = (uint64_t)age_us * 1000u;
     return age < now ? now - age : now;
+}
+
+/* ---- the loaded set ----------------------------------------------------------- */
+
+static live_set *set_acquire(server *srv)
+{
+    pthread_mutex_lock(&srv->set_mu);
+    live_set *ls = srv->cur;
+    ls->users++;
+    pthread_mutex_unlock(&srv->set_mu);
+    return ls;
+}
+
+static void set_release(server *srv, live_set *ls)
+{
+    pthread_mutex_lock(&srv->set_mu);
+    if (--ls->users == 0 && ls != srv->cur)
+        pthread_cond_broadcast(&srv->set_cv);
+    pthread_mutex_unlock(&srv->set_mu);
+}
+
+/* Makes fresh the set new work uses; waits until the old one's last user
+ * is done and frees it (the loader thread, off the request path). */
+static void set_install(server *srv, srv_skillset *fresh)
+{
+    live_set *ls = calloc(1, sizeof *ls), *old;
+    if (!ls) {
+        srv_skillset_destroy(fresh);
+        return;
+    }
+    ls->set = fresh;
+    pthread_mutex_lock(&srv->set_mu);
+    old = srv->cur;
+    srv->cur = ls;
+    while (old && old->users > 0)
+        pthread_cond_wait(&srv->set_cv, &srv->set_mu);
+    pthread_mutex_unlock(&srv->set_mu);
+    if (old) {
+        srv_skillset_destroy(old->set);
+        free(old);
+    }
 }
 
 /* ---- replies ------------------------------------------------------------------ */
@@ -179,10 +268,12 @@ static void decide_and_reply(server *srv, int worker, const srv_job *j, uint64_t
         send_reply(srv, &rp, arrival_ns, 0);
         return;
     }
-    sslrl_skill *k = srv_skillset_skill(srv->set, j->skill, worker);
+    live_set *ls = set_acquire(srv); /* held until the reply is out */
+    sslrl_skill *k = srv_skillset_skill(ls->set, j->skill, worker);
     if (!k) { /* its weights went away in a reload */
         rp.status = SRV_UNKNOWN_SKILL;
         send_reply(srv, &rp, arrival_ns, 0);
+        set_release(srv, ls);
         return;
     }
     sslrl_decision d;
@@ -195,11 +286,12 @@ static void decide_and_reply(server *srv, int worker, const srv_job *j, uint64_t
             fprintf(stderr, "sslrl-server: the lookahead refused a validated state: %s\n",
                     sslrl_strerror(rc));
     } else {
-        srv_reply_set_decision(&rp, &d, srv_skillset_params(srv->set, j->skill));
+        srv_reply_set_decision(&rp, &d, srv_skillset_params(ls->set, j->skill));
         if (t1 > deadline)
             rp.status = SRV_LATE;
     }
     send_reply(srv, &rp, arrival_ns, t1 > t0 ? t1 - t0 : 1);
+    set_release(srv, ls);
 }
 
 /* ---- requests ----------------------------------------------------------------- */
@@ -224,7 +316,9 @@ static void on_request(const lcm_recv_buf_t *rb, const char *channel, void *user
     pthread_mutex_unlock(&srv->mu);
 
     srv_job job;
-    int status = srv_request_to_job(&rq, srv->set, srv->o.max_robots, &job);
+    live_set *ls = set_acquire(srv);
+    int status = srv_request_to_job(&rq, ls->set, srv->o.max_robots, &job);
+    set_release(srv, ls);
     sslrl_skill_request_t_decode_cleanup(&rq);
     if (status != SRV_OK) {
         sslrl_skill_reply_t rp;
@@ -265,17 +359,14 @@ static int take_job(server *srv, srv_job *job, uint64_t *arrival)
 {
     pthread_mutex_lock(&srv->slots_mu);
     slot *best = NULL;
-    if (!srv->paused) {
-        for (int r = 0; r < srv->o.max_robots; r++) {
-            slot *s = &srv->slots[r];
-            if (s->pending && !s->in_flight && (!best || s->arrival_ns < best->arrival_ns))
-                best = s;
-        }
+    for (int r = 0; r < srv->o.max_robots; r++) {
+        slot *s = &srv->slots[r];
+        if (s->pending && !s->in_flight && (!best || s->arrival_ns < best->arrival_ns))
+            best = s;
     }
     if (best) {
         best->pending = 0;
         best->in_flight = 1;
-        srv->n_in_flight++;
         *job = best->job;
         *arrival = best->arrival_ns;
     }
@@ -287,8 +378,6 @@ static void finish_job(server *srv, int robot)
 {
     pthread_mutex_lock(&srv->slots_mu);
     srv->slots[robot].in_flight = 0;
-    if (--srv->n_in_flight == 0)
-        pthread_cond_broadcast(&srv->idle_cv);
     pthread_mutex_unlock(&srv->slots_mu);
 }
 
@@ -338,10 +427,9 @@ static void hand_over(server *srv, worker *w)
 }
 
 /* One turn of a decision thread: decide a waiting robot if there is one,
- * else wait (as the leader on LCM, as a follower on wake_fd; the main
- * thread also on sig_fd) up to timeout_ms. Returns poll's result for
- * sig_fd: 1 if it is readable. */
-static int turn(server *srv, worker *w, int sig_fd, int timeout_ms)
+ * else wait (as the leader on LCM, as a follower on wake_fd) up to
+ * timeout_ms. */
+static void turn(server *srv, worker *w, int timeout_ms)
 {
     int lead = try_lead(srv, w);
     if (lead)
@@ -352,27 +440,21 @@ static int turn(server *srv, worker *w, int sig_fd, int timeout_ms)
         hand_over(srv, w);
         decide_and_reply(srv, w->index, &job, arrival);
         finish_job(srv, job.robot_id);
-        return 0;
+        return;
     }
-    struct pollfd fds[3];
+    struct pollfd fds[2];
     int n = 0;
     fds[n++] = (struct pollfd){w->wake_fd, POLLIN, 0};
     if (lead)
         fds[n++] = (struct pollfd){lcm_get_fileno(srv->rx), POLLIN, 0};
-    int sig_at = -1;
-    if (sig_fd >= 0) {
-        sig_at = n;
-        fds[n++] = (struct pollfd){sig_fd, POLLIN, 0};
-    }
     if (poll(fds, (nfds_t)n, timeout_ms) <= 0)
-        return 0;
+        return;
     if (fds[0].revents & POLLIN) {
         uint64_t v;
         if (read(w->wake_fd, &v, sizeof v) < 0) {
             /* EAGAIN: nothing to clear */
         }
     }
-    return sig_at >= 0 && (fds[sig_at].revents & POLLIN);
 }
 
 /* Decides everything that waits (used at exit, all other threads gone). */
@@ -392,7 +474,7 @@ static void *helper_main(void *arg)
     worker *w = arg;
     server *srv = w->srv;
     while (!atomic_load(&srv->quit))
-        turn(srv, w, -1, 200);
+        turn(srv, w, 200);
     /* Leave the leadership to someone who is still there. */
     hand_over(srv, w);
     sslrl_world_thread_cleanup();
@@ -407,9 +489,12 @@ static void report(server *srv, int always)
     int64_t by_status[SRV_N_STATUS];
     uint64_t now = mono_ns();
     double up = (now - srv->start_ns) / 1e9;
+    live_set *ls = set_acquire(srv);
+    int mask = srv_skillset_mask(ls->set);
+    set_release(srv, ls);
     pthread_mutex_lock(&srv->mu);
     srv_counters_message(&srv->counters, wall_us(), (int64_t)((now - srv->start_ns) / 1000u),
-                         srv_skillset_mask(srv->set), by_status, &m);
+                         mask, by_status, &m);
     sslrl_server_stats_t_publish(srv->tx, srv->o.stats_channel, &m);
     int active = srv->counters.requests != srv->last_requests;
     if (always || active)
@@ -419,13 +504,22 @@ static void report(server *srv, int always)
     pthread_mutex_unlock(&srv->mu);
 }
 
+/* Loads and checks every weights path; returns an sslrl code, the new set
+ * in *out, the reason in err. */
+static int load_set(server *srv, srv_skillset **out, char *err, size_t errlen)
+{
+    return srv_skillset_load(srv->o.paths, srv->o.n_paths, &srv->o.world, srv->o.threads, stderr,
+                             out, err, errlen);
+}
+
+/* One SIGHUP's reload, on the loader thread: requests keep being taken and
+ * decided on the old set all the while. */
 static void reload(server *srv)
 {
     char err[1024] = "";
     srv_skillset *fresh = NULL;
     fprintf(stderr, "sslrl-server: SIGHUP: reloading weights\n");
-    int rc = srv_skillset_load(srv->o.paths, srv->o.n_paths, &srv->o.world, srv->n_workers,
-                               stderr, &fresh, err, sizeof err);
+    int rc = load_set(srv, &fresh, err, sizeof err);
     pthread_mutex_lock(&srv->mu);
     if (rc != SSLRL_OK)
         srv->counters.reload_failures++;
@@ -436,20 +530,84 @@ static void reload(server *srv)
         fprintf(stderr, "sslrl-server: reload refused, the old weights keep running: %s\n", err);
         return;
     }
-    /* Swap with no drain running (rx_mu) and no decision in flight. */
-    pthread_mutex_lock(&srv->rx_mu);
-    pthread_mutex_lock(&srv->slots_mu);
-    srv->paused = 1;
-    while (srv->n_in_flight)
-        pthread_cond_wait(&srv->idle_cv, &srv->slots_mu);
-    srv_skillset *old = srv->set;
-    srv->set = fresh;
-    srv->paused = 0;
-    pthread_mutex_unlock(&srv->slots_mu);
-    pthread_mutex_unlock(&srv->rx_mu);
-    srv_skillset_destroy(old);
-    fprintf(stderr, "sslrl-server: reloaded %d weights files (skills mask 0x%02x)\n",
-            srv_skillset_count(fresh), srv_skillset_mask(fresh));
+    int count = srv_skillset_count(fresh), mask = srv_skillset_mask(fresh);
+    set_install(srv, fresh);
+    fprintf(stderr, "sslrl-server: reloaded %d weights files (skills mask 0x%02x)\n", count,
+            mask);
+}
+
+/* The loader thread: the first load, then one reload per burst of SIGHUPs
+ * (a SIGHUP during a load asks for one more, however many arrive). */
+static void *loader_main(void *arg)
+{
+    server *srv = arg;
+    int first = 1;
+    pthread_mutex_lock(&srv->load_mu);
+    for (;;) {
+        while (!srv->load_wanted && !srv->loader_quit)
+            pthread_cond_wait(&srv->load_cv, &srv->load_mu);
+        if (srv->loader_quit)
+            break;
+        srv->load_wanted = 0;
+        pthread_mutex_unlock(&srv->load_mu);
+        if (first) {
+            srv_skillset *set = NULL;
+            char err[sizeof srv->initial_err] = "";
+            int rc = load_set(srv, &set, err, sizeof err);
+            if (rc == SSLRL_OK)
+                set_install(srv, set);
+            first = 0;
+            /* under load_mu: the eventfd wakes the main thread, but only a
+             * lock orders memory for every tool that checks it (TSan) */
+            pthread_mutex_lock(&srv->load_mu);
+            srv->initial_rc = rc;
+            memcpy(srv->initial_err, err, sizeof err);
+            pthread_mutex_unlock(&srv->load_mu);
+            uint64_t one = 1;
+            if (write(srv->initial_done_fd, &one, sizeof one) < 0) {
+                /* cannot fail: a fresh eventfd */
+            }
+        } else {
+            reload(srv);
+        }
+        pthread_mutex_lock(&srv->load_mu);
+    }
+    pthread_mutex_unlock(&srv->load_mu);
+    sslrl_world_thread_cleanup();
+    return NULL;
+}
+
+static void request_load(server *srv)
+{
+    pthread_mutex_lock(&srv->load_mu);
+    srv->load_wanted = 1;
+    pthread_cond_signal(&srv->load_cv);
+    pthread_mutex_unlock(&srv->load_mu);
+}
+
+/* Starts the loader at normal priority, whatever the server's. */
+static int start_loader(server *srv)
+{
+    pthread_attr_t a;
+    pthread_attr_init(&a);
+    if (srv->o.rt_priority) {
+        struct sched_param sp = {.sched_priority = 0};
+        pthread_attr_setinheritsched(&a, PTHREAD_EXPLICIT_SCHED);
+        pthread_attr_setschedpolicy(&a, SCHED_OTHER);
+        pthread_attr_setschedparam(&a, &sp);
+    }
+    int e = pthread_create(&srv->loader, &a, loader_main, srv);
+    pthread_attr_destroy(&a);
+    return e;
+}
+
+static void stop_loader(server *srv)
+{
+    pthread_mutex_lock(&srv->load_mu);
+    srv->loader_quit = 1;
+    pthread_cond_signal(&srv->load_cv);
+    pthread_mutex_unlock(&srv->load_mu);
+    pthread_join(srv->loader, NULL);
 }
 
 /* ---- command line ----------------------------------------------------------------- */
@@ -609,28 +767,48 @@ static int parse_args(int argc, char **argv, options *o)
     return 0;
 }
 
-/* ---- start, serve, stop ----------------------------------------------------------- */
+/* ---- main ------------------------------------------------------------------------ */
 
-/* SIGINT, SIGTERM and SIGHUP go to a signalfd; blocked before any thread
- * exists so that LCM's threads and ours inherit the mask. Returns the fd,
- * or -1. */
-static int block_signals(void)
+/* Everything that needs no thread, no file and no network. */
+static void init_state(server *srv)
+{
+    pthread_mutex_init(&srv->mu, NULL);
+    pthread_mutex_init(&srv->rx_mu, NULL);
+    pthread_mutex_init(&srv->slots_mu, NULL);
+    pthread_mutex_init(&srv->lead_mu, NULL);
+    pthread_mutex_init(&srv->set_mu, NULL);
+    pthread_cond_init(&srv->set_cv, NULL);
+    pthread_mutex_init(&srv->load_mu, NULL);
+    pthread_cond_init(&srv->load_cv, NULL);
+    srv->leader = -1;
+    atomic_init(&srv->quit, 0);
+    atomic_init(&srv->internal_logged, 0);
+    srv_counters_init(&srv->counters);
+    srv->deadline_ns = (uint64_t)llround(srv->o.deadline_ms * 1e6);
+    srv->start_ns = mono_ns();
+    /* lcm-gen's encoders compute their type hash into a static on first
+     * use: compute it here, before any thread, so that threads only read it. */
+    (void)__sslrl_skill_request_t_get_hash();
+    (void)__sslrl_skill_reply_t_get_hash();
+    (void)__sslrl_server_stats_t_get_hash();
+}
+
+/* The signals, already blocked since the first instruction, as a
+ * descriptor; -1 on failure. */
+static int open_signals(void)
 {
     sigset_t mask;
-    sigemptyset(&mask);
-    sigaddset(&mask, SIGINT);
-    sigaddset(&mask, SIGTERM);
-    sigaddset(&mask, SIGHUP);
+    stop_signals(&mask);
     pthread_sigmask(SIG_BLOCK, &mask, NULL);
     signal(SIGPIPE, SIG_IGN);
     return signalfd(-1, &mask, SFD_CLOEXEC | SFD_NONBLOCK);
 }
 
-/* Real-time scheduling, before any thread exists: LCM's receive thread and
- * the decision threads inherit it. Returns 0 or -1 (said why). */
-static int set_rt_priority(int prio)
+/* Real-time scheduling for the main thread, before LCM's receive thread
+ * and the decision threads exist (they inherit it). */
+static int set_rt_priority(server *srv)
 {
-    struct sched_param sp = {.sched_priority = prio};
+    struct sched_param sp = {.sched_priority = srv->o.rt_priority};
     int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
     if (e) {
         fprintf(stderr, "sslrl-server: --rt-priority: %s\n", strerror(e));
@@ -641,31 +819,49 @@ static int set_rt_priority(int prio)
     return 0;
 }
 
-/* Every worker's eventfd. Returns 0 or -1. */
-static int make_workers(server *srv)
+/* Reads the waiting signals: returns 1 if one of them stops the server. A
+ * SIGHUP asks the loader for a reload once the server runs. */
+static int read_signals(server *srv, int sig_fd, int running)
 {
-    srv->n_workers = srv->o.threads;
-    for (int i = 0; i < srv->n_workers; i++) {
-        worker *w = &srv->workers[i];
-        w->srv = srv;
-        w->index = i;
-        w->wake_fd = eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
-        if (w->wake_fd < 0)
-            return -1;
+    struct signalfd_siginfo si;
+    int stop = 0;
+    while (read(sig_fd, &si, sizeof si) == (ssize_t)sizeof si) {
+        if (si.ssi_signo != SIGHUP) {
+            fprintf(stderr, "sslrl-server: %s: stopping\n", strsignal((int)si.ssi_signo));
+            stop = 1;
+        } else if (running) {
+            request_load(srv);
+        } else {
+            fprintf(stderr, "sslrl-server: SIGHUP while starting: the weights are being loaded\n");
+        }
     }
-    return 0;
+    return stop;
 }
 
-/* Loads the weights, opens LCM, starts the helper threads. Returns 0, or
- * -1 with a message. */
-static int start(server *srv)
+/* Waits for the first load while answering signals. Returns 0 when the
+ * weights are in, 1 when they were refused, 2 when a signal stops the
+ * server first. */
+static int wait_first_load(server *srv, int sig_fd)
 {
-    char err[1024] = "";
-    if (srv_skillset_load(srv->o.paths, srv->o.n_paths, &srv->o.world, srv->o.threads, stderr,
-                          &srv->set, err, sizeof err) != SSLRL_OK) {
-        fprintf(stderr, "sslrl-server: refusing to start: %s\n", err);
-        return -1;
+    for (;;) {
+        struct pollfd fds[2] = {{sig_fd, POLLIN, 0}, {srv->initial_done_fd, POLLIN, 0}};
+        if (poll(fds, 2, -1) < 0 && errno != EINTR)
+            return 1;
+        if ((fds[0].revents & POLLIN) && read_signals(srv, sig_fd, 0))
+            return 2;
+        if (fds[1].revents & POLLIN) {
+            pthread_mutex_lock(&srv->load_mu);
+            int rc = srv->initial_rc;
+            if (rc != SSLRL_OK)
+                fprintf(stderr, "sslrl-server: refusing to start: %s\n", srv->initial_err);
+            pthread_mutex_unlock(&srv->load_mu);
+            return rc == SSLRL_OK ? 0 : 1;
+        }
     }
+}
+
+static int start_lcm(server *srv)
+{
     srv->slots = calloc((size_t)srv->o.max_robots, sizeof *srv->slots);
     srv->rx = lcm_create(srv->o.request_url);
     srv->tx = strcmp(srv->o.request_url, srv->o.reply_url) ? lcm_create(srv->o.reply_url) : srv->rx;
@@ -683,61 +879,47 @@ static int start(server *srv)
         return -1;
     }
     lcm_subscription_set_queue_capacity(srv->sub, LCM_QUEUE_CAPACITY);
-    pthread_mutex_init(&srv->mu, NULL);
-    pthread_mutex_init(&srv->rx_mu, NULL);
-    pthread_mutex_init(&srv->slots_mu, NULL);
-    pthread_mutex_init(&srv->lead_mu, NULL);
-    srv->leader = -1;
-    pthread_cond_init(&srv->idle_cv, NULL);
-    atomic_init(&srv->quit, 0);
-    srv_counters_init(&srv->counters);
-    srv->deadline_ns = (uint64_t)llround(srv->o.deadline_ms * 1e6);
-    srv->start_ns = mono_ns();
-    for (int i = 1; i < srv->n_workers; i++) {
+    return 0;
+}
+
+static int start_workers(server *srv)
+{
+    srv->n_workers = srv->o.threads;
+    for (int i = 0; i < srv->n_workers; i++) {
+        worker *w = &srv->workers[i];
+        w->srv = srv;
+        w->index = i;
+        w->wake_fd = eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
+        if (w->wake_fd < 0) {
+            fprintf(stderr, "sslrl-server: eventfd: %s\n", strerror(errno));
+            return -1;
+        }
+    }
+    for (int i = 0; i < srv->n_workers; i++) {
         if (pthread_create(&srv->workers[i].thread, NULL, helper_main, &srv->workers[i]) != 0) {
             fprintf(stderr, "sslrl-server: cannot start a decision thread\n");
             return -1;
         }
     }
-    fprintf(stderr,
-            "sslrl-server: ready: %d skills (mask 0x%02x), world %s, requests %s on %s, "
-            "replies %s and stats %s on %s, %d robots, deadline %.3g ms, %d threads%s\n",
-            srv_skillset_count(srv->set), srv_skillset_mask(srv->set), srv->o.world.name,
-            srv->o.request_channel, srv->o.request_url, srv->o.reply_channel,
-            srv->o.stats_channel, srv->o.reply_url, srv->o.max_robots, srv->o.deadline_ms,
-            srv->o.threads, srv->o.rt_priority ? ", SCHED_FIFO" : "");
+    if (srv->o.rt_priority && srv->o.rt_priority < 99) {
+        /* signals and reports before decisions */
+        struct sched_param sp = {.sched_priority = srv->o.rt_priority + 1};
+        pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+    }
     return 0;
 }
 
-/* Handles the signals sig_fd holds; returns 1 when one says stop. */
-static int on_signals(server *srv, int sig_fd)
-{
-    int stop = 0;
-    struct signalfd_siginfo si;
-    while (read(sig_fd, &si, sizeof si) == (ssize_t)sizeof si) {
-        if (si.ssi_signo == SIGHUP) {
-            reload(srv);
-        } else {
-            fprintf(stderr, "sslrl-server: %s: stopping\n", strsignal((int)si.ssi_signo));
-            stop = 1;
-        }
-    }
-    return stop;
-}
-
-/* The main thread's loop: decide, lead or follow, handle signals, report
- * once a period, until SIGINT or SIGTERM. */
-static void serve(server *srv, int sig_fd)
+/* The main thread's life once the server runs: signals and reports. */
+static void control_loop(server *srv, int sig_fd)
 {
     const uint64_t period = (uint64_t)llround(srv->o.stats_period * 1e9);
     uint64_t next_report = srv->start_ns + period;
-    int stop = 0;
-    worker *me = &srv->workers[0];
-    while (!stop) {
+    for (;;) {
         uint64_t now = mono_ns();
         int timeout = now >= next_report ? 0 : (int)((next_report - now + 999999) / 1000000);
-        if (turn(srv, me, sig_fd, timeout))
-            stop = on_signals(srv, sig_fd);
+        struct pollfd p = {sig_fd, POLLIN, 0};
+        if (poll(&p, 1, timeout) > 0 && read_signals(srv, sig_fd, 1))
+            return;
         now = mono_ns();
         if (now >= next_report) {
             report(srv, srv->o.verbose);
@@ -748,35 +930,65 @@ static void serve(server *srv, int sig_fd)
     }
 }
 
-/* Lets the helpers finish their decisions, answers what still waits,
- * reports and frees everything. */
-static void stop(server *srv)
+/* Lets the decision threads finish what they decide, answers what still
+ * waits, reports, and frees everything. */
+static void shut_down(server *srv)
 {
     atomic_store(&srv->quit, 1);
-    for (int i = 1; i < srv->n_workers; i++)
+    for (int i = 0; i < srv->n_workers; i++)
         wake(&srv->workers[i]);
-    for (int i = 1; i < srv->n_workers; i++)
+    for (int i = 0; i < srv->n_workers; i++)
         pthread_join(srv->workers[i].thread, NULL);
     finish_all(srv, &srv->workers[0]);
     report(srv, 0);
     srv_counters_print_summary(&srv->counters, (mono_ns() - srv->start_ns) / 1e9, stderr);
+    stop_loader(srv); /* after the summary: a reload in progress ends first */
     lcm_unsubscribe(srv->rx, srv->sub);
     if (srv->tx != srv->rx)
         lcm_destroy(srv->tx);
     lcm_destroy(srv->rx);
-    srv_skillset_destroy(srv->set);
+    srv_skillset_destroy(srv->cur->set);
+    free(srv->cur);
     free(srv->slots);
-    pthread_mutex_destroy(&srv->mu);
-    pthread_mutex_destroy(&srv->rx_mu);
-    pthread_mutex_destroy(&srv->slots_mu);
-    pthread_cond_destroy(&srv->idle_cv);
-    pthread_mutex_destroy(&srv->lead_mu);
     for (int i = 0; i < srv->n_workers; i++)
         close(srv->workers[i].wake_fd);
+    close(srv->initial_done_fd);
     sslrl_world_thread_cleanup();
 }
 
-/* ---- main ------------------------------------------------------------------------ */
+/* The threads and descriptors that need no weights and no network: the
+ * signalfd, the loader thread (real-time scheduling first, if asked).
+ * Returns the signalfd, or -1 with a message. */
+static int prepare(server *srv)
+{
+    init_state(srv);
+    int sig_fd = open_signals();
+    srv->initial_done_fd = eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
+    if (sig_fd < 0 || srv->initial_done_fd < 0) {
+        fprintf(stderr, "sslrl-server: signalfd/eventfd: %s\n", strerror(errno));
+        return -1;
+    }
+    if (srv->o.rt_priority && set_rt_priority(srv) != 0)
+        return -1;
+    if (start_loader(srv) != 0) {
+        fprintf(stderr, "sslrl-server: cannot start the loader thread\n");
+        return -1;
+    }
+    return sig_fd;
+}
+
+static void print_ready(server *srv)
+{
+    live_set *ls = set_acquire(srv);
+    fprintf(stderr,
+            "sslrl-server: ready: %d skills (mask 0x%02x), world %s, requests %s on %s, "
+            "replies %s and stats %s on %s, %d robots, deadline %.3g ms, %d threads%s\n",
+            srv_skillset_count(ls->set), srv_skillset_mask(ls->set), srv->o.world.name,
+            srv->o.request_channel, srv->o.request_url, srv->o.reply_channel,
+            srv->o.stats_channel, srv->o.reply_url, srv->o.max_robots, srv->o.deadline_ms,
+            srv->o.threads, srv->o.rt_priority ? ", SCHED_FIFO" : "");
+    set_release(srv, ls);
+}
 
 int main(int argc, char **argv)
 {
@@ -786,17 +998,20 @@ int main(int argc, char **argv)
     if (rc)
         return rc > 0 ? 0 : 2;
     setvbuf(stderr, NULL, _IOLBF, 0);
-    int sig_fd = block_signals();
-    if (srv->o.rt_priority && set_rt_priority(srv->o.rt_priority) != 0)
+    int sig_fd = prepare(srv);
+    if (sig_fd < 0)
         return 1;
-    if (sig_fd < 0 || make_workers(srv) != 0) {
-        fprintf(stderr, "sslrl-server: signalfd/eventfd: %s\n", strerror(errno));
-        return 1;
+    request_load(srv);
+    rc = wait_first_load(srv, sig_fd);
+    if (rc == 2) { /* stopped before it ever ran: exit 0 with the (empty) summary */
+        srv_counters_print_summary(&srv->counters, (mono_ns() - srv->start_ns) / 1e9, stderr);
+        return 0;
     }
-    if (start(srv) != 0)
+    if (rc != 0 || start_lcm(srv) != 0 || start_workers(srv) != 0)
         return 1;
-    serve(srv, sig_fd);
-    stop(srv);
+    print_ready(srv);
+    control_loop(srv, sig_fd);
+    shut_down(srv);
     close(sig_fd);
     return 0;
 }

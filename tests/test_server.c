@@ -20,6 +20,7 @@
 #include <unistd.h>
 
 #include "support_server.h"
+#include "support_weights.h"
 
 #include "sslrl/error.h"
 #include "sslrl/mlp.h"
@@ -285,7 +286,10 @@ static void test_bad_input(void **state)
 
     /* The counters (stats channel, once a second) saw every one. */
     double end = fx_now_s() + 4;
-    while (fx_now_s() < end && !(f->n_stats && f->stats.decode_errors >= sent_bad))
+    /* (a report may fall between a request's count and its reply's: wait
+     * for one that has both, which matters on a slow, sanitized run) */
+    while (fx_now_s() < end && !(f->n_stats && f->stats.decode_errors >= sent_bad &&
+                                 f->stats.requests == f->stats.replies))
         fx_pump(f, 100);
     assert_true(f->n_stats > 0);
     assert_int_equal(f->stats.decode_errors, sent_bad);
@@ -608,6 +612,390 @@ static void test_sighup_reload(void **state)
     assert_int_equal(f->stats.skills_loaded, 0x3);
 }
 
+/* ---- hostile files and signal storms (issue 10) ----------------------------- */
+
+/* Weights files with a valid checksum and impossible physics, one per
+ * class; each made from a good exp1.sslrlw by changing the numbers that
+ * hold `from` (default world, server fixture's training record). */
+typedef struct crafted {
+    const char *cls;
+    double from[2], to[2];
+    const char *reason; /* the part of the refusal that names field and bound */
+} crafted;
+
+static const crafted crafted_files[] = {
+    {"mass", {0.046, 0}, {1e-300, 0}, "ball_mass = 1e-300 kg: outside its bounds"},
+    {"size", {0.09, 0}, {1e9, 0}, "robot_radius = 1e+09 m: outside its bounds"},
+    {"defense over the field", {0.8, 0}, {2.9, 0}, "field.defense_radius = 2.9 m"},
+    {"tiny field", {6.05, 4.05}, {0.3, 0.3}, "field.length = 0.3 m"},
+    {"substeps", {0.05, 0}, {0.0503, 0}, "decision_step = 0.0503 s: must be a whole number"},
+    {"step count", {10.0, 0}, {1e300, 0}, "episode_limit = 1e+300 s"},
+    {"keeper limits", {2.0, 0}, {0.0, 0}, "keeper_max_speed = 0 m/s"},
+    {"discount", {0.95, 0}, {0.0, 0}, "train.gamma = 0"},
+};
+#define N_CRAFTED (sizeof crafted_files / sizeof crafted_files[0])
+
+static void write_crafted(const char *path, const crafted *c)
+{
+    fx_make_weights(path, 1, 31, SSLRL_FIELD_PAPER);
+    for (int k = 0; k < 2 && c->from[k] != 0; k++)
+        if (sslrl_test_patch_weights(path, c->from[k], c->to[k]) < 1)
+            fail_msg("%s: %g is not in the file", c->cls, c->from[k]);
+}
+
+/* Replaces path by a FIFO, as a careless `mkfifo exp1.sslrlw` would. */
+static void write_fifo(const char *path)
+{
+    unlink(path);
+    assert_int_equal(mkfifo(path, 0644), 0);
+}
+
+static int count_in_log(const fixture *f, const char *what)
+{
+    int n = 0;
+    const char *log = fx_server_log(f);
+    for (const char *p = log; (p = strstr(p, what)); p++)
+        n++;
+    return n;
+}
+
+/* Waits until the log says `what` more than `before` times. */
+static void wait_log_count(const fixture *f, const char *what, int before, double timeout_s)
+{
+    double end = fx_now_s() + timeout_s;
+    while (fx_now_s() < end && count_in_log(f, what) <= before)
+        fx_sleep_ms(10);
+    if (count_in_log(f, what) <= before)
+        fail_msg("the server log does not say '%s' (again) within %.0f s:\n%s", what, timeout_s,
+                 fx_server_log(f));
+}
+
+/* Every crafted file, and a FIFO named like a weights file, is refused at
+ * start with the field and the bound (before the fix: ODE aborted, or the
+ * loader hung on the FIFO for ever). */
+static void test_crafted_weights_refused_at_start(void **state)
+{
+    fixture *f = *state;
+    char p1[256];
+    fx_weights_path(f, 1, p1, sizeof p1);
+    for (size_t i = 0; i < N_CRAFTED; i++) {
+        write_crafted(p1, &crafted_files[i]);
+        int rc = run_to_exit(f, NULL, NULL);
+        if (rc != 1)
+            fail_msg("%s: exit %d, want 1; log:\n%s", crafted_files[i].cls, rc, fx_server_log(f));
+        expect_log(f, "refusing to start");
+        expect_log(f, crafted_files[i].reason);
+    }
+    write_fifo(p1);
+    double t0 = fx_now_s();
+    assert_int_equal(run_to_exit(f, NULL, NULL), 1);
+    expect_log(f, "exp1.sslrlw: not a regular file");
+    assert_true(fx_now_s() - t0 < 10);
+    unlink(p1);
+}
+
+/* A SIGHUP with any crafted file (or a FIFO) in place keeps the server
+ * serving the old weights, decision for decision (before the fix, the
+ * first crafted file killed the running server). */
+static void test_crafted_weights_keep_old_on_reload(void **state)
+{
+    fixture *f = *state;
+    char p1[256];
+    fx_weights_path(f, 1, p1, sizeof p1);
+    fx_make_weights(p1, 1, 41, SSLRL_FIELD_PAPER);
+    fx_load_local(f, 1);
+    fx_start_server(f, NULL);
+    sslrl_state s;
+    fx_start_state(f, 1, 5, &s);
+    sslrl_skill_request_t rq;
+    fx_request_from_state(&s, 1, 0, 1, &rq);
+    sslrl_skill_reply_t rp = fx_rpc(f, &rq);
+    fx_expect_same_decision(f, 1, &s, &rp);
+    const double old_value = rp.value;
+    for (size_t i = 0; i <= N_CRAFTED; i++) {
+        const char *cls = i < N_CRAFTED ? crafted_files[i].cls : "fifo";
+        if (i < N_CRAFTED)
+            write_crafted(p1, &crafted_files[i]);
+        else
+            write_fifo(p1);
+        int before = count_in_log(f, "reload refused");
+        kill(f->pid, SIGHUP);
+        wait_log_count(f, "reload refused", before, 10);
+        expect_log(f, i < N_CRAFTED ? crafted_files[i].reason : "not a regular file");
+        int st;
+        if (waitpid(f->pid, &st, WNOHANG) == f->pid) {
+            f->pid = 0;
+            fail_msg("%s: the server died on the reload; log:\n%s", cls, fx_server_log(f));
+        }
+        rp = fx_rpc(f, &rq);
+        fx_expect_same_decision(f, 1, &s, &rp); /* the old net, still */
+        assert_memory_equal(&rp.value, &old_value, sizeof old_value);
+    }
+    unlink(p1);
+}
+
+static int sigterm_blocked(pid_t pid)
+{
+    char path[64], line[256];
+    snprintf(path, sizeof path, "/proc/%d/status", (int)pid);
+    FILE *fp = fopen(path, "r");
+    int blocked = 0;
+    while (fp && fgets(line, sizeof line, fp))
+        if (!strncmp(line, "SigBlk:", 7))
+            blocked = (strtoull(line + 7, NULL, 16) >> (SIGTERM - 1)) & 1;
+    if (fp)
+        fclose(fp);
+    return blocked;
+}
+
+static int wait_exit(pid_t pid, double timeout_s, double *took_s)
+{
+    double t0 = fx_now_s();
+    int st = 0;
+    while (fx_now_s() - t0 < timeout_s) {
+        if (waitpid(pid, &st, WNOHANG) == pid) {
+            *took_s = fx_now_s() - t0;
+            return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+        }
+        fx_sleep_ms(1);
+    }
+    kill(pid, SIGKILL);
+    waitpid(pid, NULL, 0);
+    *took_s = fx_now_s() - t0;
+    return -1;
+}
+
+/* SIGTERM while the server starts (before its weights are in) still ends
+ * it with exit 0 and the summary: the signals are blocked from its first
+ * instruction and read at once. */
+static void test_sigterm_while_starting(void **state)
+{
+    fixture *f = *state;
+    fx_write_all_weights(f, 900);
+    for (int k = 0; k < 5; k++) {
+        unlink(f->log);
+        pid_t pid = fx_spawn_server_args(f, NULL, NULL);
+        double end = fx_now_s() + 5;
+        while (fx_now_s() < end && !sigterm_blocked(pid))
+            fx_sleep_ms(0.05);
+        if (k % 2)
+            kill(pid, SIGHUP); /* ignored while starting */
+        kill(pid, SIGTERM);
+        double took;
+        int rc = wait_exit(pid, 10, &took);
+        if (rc != 0)
+            fail_msg("SIGTERM at start: exit %d, want 0; log:\n%s", rc, fx_server_log(f));
+        expect_log(f, "summary");
+    }
+}
+
+/* Floods the server at `rate` requests/s of 6 robots for up to `seconds`,
+ * calling `each` (may be NULL) every 10 ms until it returns nonzero.
+ * Returns the requests sent. */
+static int64_t flood_for(fixture *f, double rate, double seconds,
+                         int (*each)(fixture *, void *), void *ctx)
+{
+    /* The slowest decisions there are: the robot touches the ball, facing
+     * it, so every action's lookahead is a full contact rollout. */
+    sslrl_state s[6];
+    sslrl_skill_request_t rq[6];
+    for (int r = 0; r < 6; r++) {
+        fx_start_state(f, 1 + r, (uint64_t)(60 + r), &s[r]);
+        double h = atan2(-s[r].ball[1], f->params.field.length / 2 - s[r].ball[0]);
+        double d = f->params.robot_radius + f->params.ball_radius + 0.002;
+        s[r].robot[0] = s[r].ball[0] - d * cos(h);
+        s[r].robot[1] = s[r].ball[1] - d * sin(h);
+        s[r].robot[2] = h;
+        fx_request_from_state(&s[r], 1 + r, r, 1, &rq[r]);
+    }
+    double t0 = fx_now_s(), next_each = t0;
+    int64_t sent = 0;
+    while (fx_now_s() - t0 < seconds) {
+        double due = (fx_now_s() - t0) * rate;
+        while (sent < due) {
+            fx_send_request(f, &rq[sent % 6]);
+            sent++;
+        }
+        while (lcm_handle_timeout(f->rx, 0) > 0) {
+        }
+        f->n_replies = 0; /* only the server's behaviour matters here */
+        if (each && fx_now_s() >= next_each) {
+            if (each(f, ctx))
+                break;
+            next_each += 0.01;
+        }
+        fx_sleep_ms(0.2);
+    }
+    return sent;
+}
+
+typedef struct storm {
+    double t0, hup_every, next_hup, handled_at;
+    int hups, before, status;
+    const char *wait_for; /* a log line, or NULL to wait for the exit */
+} storm;
+
+/* Sends SIGHUPs on schedule; stops the flood once the log shows
+ * wait_for again (or, without it, once the server has exited). */
+static int storm_step(fixture *f, void *ctx)
+{
+    storm *st = ctx;
+    double t = fx_now_s();
+    if (st->hup_every > 0 && t >= st->next_hup) {
+        kill(f->pid, SIGHUP);
+        st->hups++;
+        st->next_hup += st->hup_every;
+    }
+    if (st->wait_for) {
+        if (st->handled_at == 0 && count_in_log(f, st->wait_for) > st->before)
+            st->handled_at = t;
+        return 0;
+    }
+    int ws;
+    if (waitpid(f->pid, &ws, WNOHANG) == f->pid) {
+        st->status = WIFEXITED(ws) ? WEXITSTATUS(ws) : 128 + WTERMSIG(ws);
+        st->handled_at = t;
+        f->pid = 0;
+        return 1;
+    }
+    return 0;
+}
+
+/* Signals under a flood that keeps the one decision thread always busy:
+ * a SIGHUP is taken at once and its reload runs beside the decisions, a
+ * storm of SIGHUPs leaves the server serving, and SIGTERM ends it with
+ * exit 0 and the summary while the flood goes on (before the fix the
+ * signals waited until no request was left, which under a flood is never). */
+static void test_signal_storm_under_flood(void **state)
+{
+    fixture *f = *state;
+    fx_write_all_weights(f, 950);
+    const char *one[] = {"--threads", "1", NULL};
+    fx_start_server(f, one);
+    /* 30x the nominal rate; 5x under the sanitizers, whose decisions are
+     * ten times slower */
+    const double rate = 6 * 60.0 * (fx_sanitized() ? 5 : 30), budget = fx_sanitized() ? 3.0 : 1.0;
+
+    /* one SIGHUP in a flood */
+    storm st = {.hup_every = 0, .wait_for = "SIGHUP: reloading"};
+    st.before = count_in_log(f, st.wait_for);
+    kill(f->pid, SIGHUP);
+    st.t0 = fx_now_s();
+    flood_for(f, rate, 1.0, storm_step, &st);
+    if (st.handled_at == 0 || st.handled_at - st.t0 > budget)
+        fail_msg("SIGHUP under a flood not taken within %.1f s; log:\n%s", budget,
+                 fx_server_log(f));
+    double hup_ms = (st.handled_at - st.t0) * 1000;
+
+    /* a storm: a SIGHUP every 20 ms for 1 s */
+    storm hs = {.hup_every = 0.02, .wait_for = "reloaded 6 weights files"};
+    hs.before = count_in_log(f, hs.wait_for);
+    hs.t0 = hs.next_hup = fx_now_s();
+    int64_t sent = flood_for(f, rate, 1.0, storm_step, &hs);
+    wait_log_count(f, "reloaded 6 weights files", hs.before, fx_sanitized() ? 20 : 5);
+    sslrl_state fresh;
+    fx_start_state(f, 3, 78, &fresh);
+    sslrl_skill_request_t frq;
+    fx_request_from_state(&fresh, 3, 13, 1, &frq);
+    /* sent again every 0.5 s, as a DMM would: under the sanitizers the LCM
+     * queue the flood filled may still be full and drop it */
+    sslrl_skill_reply_t rp;
+    int got = 0;
+    double give_up = fx_now_s() + (fx_sanitized() ? 60 : 5);
+    while (!got && fx_now_s() < give_up)
+        got = fx_wait_reply(f, fx_send_request(f, &frq), 500, &rp);
+    if (!got) {
+        fprintf(stderr, "%s", fx_server_log(f));
+        fail_msg("no reply to a fresh request after the storm (log above)");
+    }
+    fx_expect_same_decision(f, 3, &fresh, &rp);
+
+    /* SIGTERM in a flood, with SIGHUPs still coming */
+    storm ts = {.hup_every = 0.05};
+    kill(f->pid, SIGTERM);
+    ts.t0 = ts.next_hup = fx_now_s();
+    flood_for(f, rate, 10.0, storm_step, &ts);
+    if (f->pid) {
+        fx_stop_server(f, SIGKILL);
+        fail_msg("SIGTERM under a flood: still running after 10 s; log:\n%s", fx_server_log(f));
+    }
+    if (ts.status != 0)
+        fail_msg("SIGTERM under a flood: exit %d, want 0; log:\n%s", ts.status, fx_server_log(f));
+    expect_log(f, "summary");
+    double term_s = ts.handled_at - ts.t0;
+    if (term_s > budget)
+        fail_msg("SIGTERM under a flood took %.2f s to stop the server (budget %.1f s)", term_s,
+                 budget);
+    print_message("storm: SIGHUP taken after %.0f ms in a flood; %lld requests and %d SIGHUPs "
+                  "in 1 s; SIGTERM to exit %.0f ms\n", hup_ms, (long long)sent, hs.hups,
+                  term_s * 1000);
+}
+
+/* Writes an untrained net of the given hidden sizes for experiment e. */
+static void make_wide_weights(const char *path, int e, int width, int hidden_layers)
+{
+    sslrl_experiment ex;
+    assert_int_equal(sslrl_experiment_get(e, &ex), SSLRL_OK);
+    int sizes[8] = {ex.n_features};
+    for (int l = 1; l <= hidden_layers; l++)
+        sizes[l] = width;
+    sizes[hidden_layers + 1] = 1;
+    sslrl_mlp *m = NULL;
+    assert_int_equal(sslrl_mlp_create(hidden_layers + 2, sizes, 1, 5, &m), SSLRL_OK);
+    sslrl_weights_meta meta;
+    memset(&meta, 0, sizeof meta);
+    meta.experiment = e;
+    sslrl_world_params_default(&meta.world, SSLRL_FIELD_PAPER);
+    meta.train.gamma = 0.95;
+    assert_int_equal(sslrl_weights_save(path, m, &meta), SSLRL_OK);
+    sslrl_mlp_destroy(m);
+}
+
+/* A reload reads and checks the files beside the decisions: requests sent
+ * while a 17 MB weights file loads are answered as fast as any (before the
+ * fix, intake stopped for the whole load). */
+static void test_reload_keeps_intake(void **state)
+{
+    fixture *f = *state;
+    char p1[256], p2[256];
+    fx_weights_path(f, 1, p1, sizeof p1);
+    fx_weights_path(f, 2, p2, sizeof p2);
+    fx_make_weights(p1, 1, 51, SSLRL_FIELD_PAPER);
+    fx_load_local(f, 1);
+    make_wide_weights(p2, 2, 1024, 2); /* 2 x 1024 hidden units: 8.5 MB */
+    fx_start_server(f, NULL);
+    make_wide_weights(p2, 2, 1024, 3); /* the new file: 17 MB */
+    struct stat st;
+    assert_int_equal(stat(p2, &st), 0);
+    sslrl_state s;
+    fx_start_state(f, 1, 9, &s);
+    sslrl_skill_request_t rq;
+    fx_request_from_state(&s, 1, 0, 1, &rq);
+    (void)fx_rpc(f, &rq);
+    int before = count_in_log(f, "reloaded 2 weights files");
+    kill(f->pid, SIGHUP);
+    double t_hup = fx_now_s(), worst_ms = 0, end = fx_now_s() + (fx_sanitized() ? 60 : 20);
+    int n = 0;
+    while (count_in_log(f, "reloaded 2 weights files") <= before && fx_now_s() < end) {
+        double t0 = fx_now_s();
+        sslrl_skill_reply_t rp = fx_rpc(f, &rq);
+        double ms = (fx_now_s() - t0) * 1000;
+        fx_expect_same_decision(f, 1, &s, &rp);
+        if (ms > worst_ms)
+            worst_ms = ms;
+        n++;
+        fx_sleep_ms(2);
+    }
+    assert_true(count_in_log(f, "reloaded 2 weights files") > before);
+    double load_ms = (fx_now_s() - t_hup) * 1000;
+    print_message("reload of %.1f MB took ~%.0f ms; %d requests meanwhile, slowest round trip "
+                  "%.1f ms\n", st.st_size / 1e6, load_ms, n, worst_ms);
+    assert_true(n >= 1);
+    if (!fx_sanitized() && worst_ms > 100)
+        fail_msg("a request during the reload took %.1f ms (the load took %.0f ms)", worst_ms,
+                 load_ms);
+}
+
 /* --rt-priority: SCHED_FIFO threads decide exactly as before; without the
  * privilege the server refuses to start and says why. */
 static void test_rt_priority(void **state)
@@ -687,8 +1075,15 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_bad_weights_refused, fx_setup, fx_teardown),
         cmocka_unit_test_setup_teardown(test_signals_stop_cleanly, fx_setup, fx_teardown),
         cmocka_unit_test_setup_teardown(test_sighup_reload, fx_setup, fx_teardown),
+        cmocka_unit_test_setup_teardown(test_crafted_weights_refused_at_start, fx_setup, fx_teardown),
+        cmocka_unit_test_setup_teardown(test_crafted_weights_keep_old_on_reload, fx_setup, fx_teardown),
+        cmocka_unit_test_setup_teardown(test_sigterm_while_starting, fx_setup, fx_teardown),
+        cmocka_unit_test_setup_teardown(test_signal_storm_under_flood, fx_setup, fx_teardown),
+        cmocka_unit_test_setup_teardown(test_reload_keeps_intake, fx_setup, fx_teardown),
         cmocka_unit_test_setup_teardown(test_rt_priority, fx_setup, fx_teardown),
         cmocka_unit_test_setup_teardown(test_python_dmm_example, fx_setup, fx_teardown),
     };
+    if (getenv("SSLRL_TEST_FILTER")) /* e.g. SSLRL_TEST_FILTER='*storm*' */
+        cmocka_set_test_filter(getenv("SSLRL_TEST_FILTER"));
     return cmocka_run_group_tests_name("server", tests, NULL, NULL);
 }

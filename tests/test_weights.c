@@ -21,6 +21,7 @@
 #include "sslrl/mlp.h"
 #include "sslrl/rng.h"
 #include "sslrl/weights.h"
+#include "support_weights.h" /* CRC-32 bit by bit, independent of the library's table */
 
 /* Byte offsets of the format (docs/WEIGHTS.md). */
 enum {
@@ -250,18 +251,6 @@ static void write_all(const char *path, const uint8_t *b, size_t len)
     assert_int_equal(fclose(f), 0);
 }
 
-/* Bit-by-bit CRC-32 (IEEE), independent of the library's table version. */
-static uint32_t crc32_bitwise(const uint8_t *p, size_t n)
-{
-    uint32_t c = 0xFFFFFFFFu;
-    for (size_t i = 0; i < n; i++) {
-        c ^= p[i];
-        for (int k = 0; k < 8; k++)
-            c = (c >> 1) ^ (0xEDB88320u & (0u - (c & 1u)));
-    }
-    return ~c;
-}
-
 static void put_u32_at(uint8_t *b, size_t off, uint32_t v)
 {
     for (int i = 0; i < 4; i++)
@@ -294,10 +283,6 @@ static double get_f64_at(const uint8_t *b, size_t off)
     return d;
 }
 
-static void fix_crc(uint8_t *b, size_t len)
-{
-    put_u32_at(b, len - 4, crc32_bitwise(b, len - 4));
-}
 
 /* Loads and checks the code, that the message names the file, and that the
  * outputs were left alone. */
@@ -515,12 +500,12 @@ static void test_layout(void **state)
     for (size_t i = 0; i < sslrl_mlp_n_params(net); i++)
         assert_true(same_bits(get_f64_at(b, off_params() + 8 * i), prm[i]));
     sslrl_mlp_destroy(net);
-    uint32_t crc = crc32_bitwise(b, len - 4);
+    uint32_t crc = sslrl_test_crc32(b, len - 4);
     const uint8_t crc_bytes[4] = {(uint8_t)crc, (uint8_t)(crc >> 8), (uint8_t)(crc >> 16),
                                   (uint8_t)(crc >> 24)};
     assert_memory_equal(b + len - 4, crc_bytes, 4);
     /* the CRC is the standard one */
-    assert_true(crc32_bitwise((const uint8_t *)"123456789", 9) == 0xCBF43926u);
+    assert_true(sslrl_test_crc32((const uint8_t *)"123456789", 9) == 0xCBF43926u);
     free(b);
 }
 
@@ -647,7 +632,7 @@ static void test_bad_magic(void **state)
     size_t len;
     uint8_t *b = saved_file(f->path, &len);
     b[0] = 'X';
-    fix_crc(b, len);
+    sslrl_test_fix_crc(b, len);
     write_all(f->path, b, len);
     expect_load(f->path, 3, SSLRL_EFORMAT, "magic");
     /* a text file */
@@ -664,7 +649,7 @@ static void test_version(void **state)
     const uint32_t versions[] = {1, 3, 0, 0xFFFFFFFFu}; /* 1: before the robot model */
     for (size_t i = 0; i < 4; i++) {
         put_u32_at(b, OFF_VERSION, versions[i]);
-        fix_crc(b, len); /* only the version is wrong */
+        sslrl_test_fix_crc(b, len); /* only the version is wrong */
         write_all(f->path, b, len);
         expect_load(f->path, 3, SSLRL_EVERSION, "version");
     }
@@ -685,7 +670,7 @@ static void test_wrong_experiment(void **state)
     char text[64];
     snprintf(text, sizeof text, "%d inputs, experiment 2 needs %d", nf(3), nf(2));
     put_u32_at(b, OFF_EXPERIMENT, 2);
-    fix_crc(b, len);
+    sslrl_test_fix_crc(b, len);
     write_all(f->path, b, len);
     expect_load(f->path, 0, SSLRL_EMISMATCH, text);
     expect_load(f->path, 2, SSLRL_EMISMATCH, text);
@@ -733,7 +718,7 @@ static void test_impossible_contents(void **state)
             put_f64_at(b, cases[i].off, cases[i].d);
         else
             put_u32_at(b, cases[i].off, cases[i].u);
-        fix_crc(b, len);
+        sslrl_test_fix_crc(b, len);
         write_all(f->path, b, len);
         expect_load(f->path, 0, SSLRL_EFORMAT, cases[i].text);
     }
@@ -824,7 +809,7 @@ static void test_unphysical_contents(void **state)
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         memcpy(b, orig, len);
         put_f64_at(b, cases[i].off, cases[i].d);
-        fix_crc(b, len);
+        sslrl_test_fix_crc(b, len);
         write_all(f->path, b, len);
         expect_load(f->path, 0, SSLRL_EFORMAT, cases[i].text);
     }
@@ -832,7 +817,7 @@ static void test_unphysical_contents(void **state)
     memcpy(b, orig, len);
     put_u32_at(b, OFF_SHAPE, SSLRL_DEFENSE_ROUNDED);
     put_f64_at(b, world_at(F_DEF_RADIUS, -1), 2.9);
-    fix_crc(b, len);
+    sslrl_test_fix_crc(b, len);
     write_all(f->path, b, len);
     expect_load(f->path, 0, SSLRL_EFORMAT, "field.defense_radius = 2.9 m: the defense area");
     free(b);
