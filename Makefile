@@ -2,7 +2,11 @@
 #
 #   make            build libsslrl.a, libsslrl.so, sslrl-server and the tools
 #   make test       unit + server tests, the install check, then the same tests
-#                   under ASan + UBSan
+#                   under ASan + UBSan, the server tests under TSan, and a short
+#                   fuzzing run
+#   make test-tsan  the server (and its tests) under ThreadSanitizer
+#   make fuzz       libFuzzer on the weights parser and on request decoding,
+#                   FUZZ_SECONDS (default 600) each, from tests/fuzz/corpus/
 #   make install    PREFIX=/usr/local DESTDIR= : headers, libsslrl.a, libsslrl.so
 #                   (soname libsslrl.so.$(SOVERSION)), sslrl.pc, the server and the
 #                   tools, the shipped weights and the .lcm files (share/sslrl/)
@@ -14,7 +18,7 @@
 
 DEBIAN_PACKAGES := build-essential pkg-config libode-dev liblcm-dev liblcm-bin \
                    libglib2.0-dev libeigen3-dev libcmocka-dev iproute2 util-linux \
-                   python3 python3-matplotlib python3-venv
+                   python3 python3-matplotlib python3-venv clang libclang-rt-14-dev
 
 # The library's version; the soname changes with SOVERSION only.
 VERSION   := 0.1.0
@@ -72,8 +76,8 @@ TOOLSUP_OBJ := $(TOOLSUP_C:%.c=$(B)/%.o)
 CLIENT_OBJ  := $(CLIENT_C:%.c=$(B)/%.o)
 SERVER   := $(if $(SRV_C),$(B)/bin/sslrl-server)
 
-.PHONY: all lib tools server test test-plain test-asan test-install demo deps clean bench \
-        venv install
+.PHONY: all lib tools server test test-plain test-asan test-install test-tsan fuzz fuzz-build \
+        demo deps clean bench venv install
 .DEFAULT_GOAL := all
 
 all: deps-check
@@ -168,6 +172,8 @@ test: all venv
 	@$(MAKE) --no-print-directory test-plain
 	@$(MAKE) --no-print-directory test-install
 	@$(MAKE) --no-print-directory test-asan
+	@$(MAKE) --no-print-directory test-tsan
+	@$(MAKE) --no-print-directory fuzz FUZZ_SECONDS=$(FUZZ_TEST_SECONDS)
 
 test-plain:
 	@tests/run-all build
@@ -197,6 +203,56 @@ test-asan:
 	@$(MAKE) --no-print-directory build-all B=build/asan EXTRA="$(SAN)" OPT=-O1
 	@ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  SSLRL_SANITIZED=1 tests/run-all build/asan
+
+# ThreadSanitizer: the server, spawned by its tests (floods, SIGHUP storms,
+# reloads), and the tests themselves. Reports go to files (the server's
+# stderr is a test's log); any report fails the pass.
+TSAN := -fsanitize=thread -fno-omit-frame-pointer
+TSAN_TESTS := test_server
+test-tsan:
+	@$(MAKE) --no-print-directory lcmgen
+	@$(MAKE) --no-print-directory B=build/tsan EXTRA="$(TSAN)" OPT=-O1 \
+	  build/tsan/bin/sslrl-server $(TSAN_TESTS:%=build/tsan/tests/%)
+	@rm -rf build/tsan/reports && mkdir -p build/tsan/reports
+	@TSAN_OPTIONS="log_path=$(CURDIR)/build/tsan/reports/tsan second_deadlock_stack=1 suppressions=$(CURDIR)/tests/tsan.supp" \
+	  SSLRL_SANITIZED=1 SSLRL_BUILD=build/tsan sh -c 'ok=0; for t in $(TSAN_TESTS); do \
+	    echo "== build/tsan/tests/$$t (ThreadSanitizer)"; tests/netns-run build/tsan/tests/$$t || ok=1; done; exit $$ok'
+	@if ls build/tsan/reports/tsan.* >/dev/null 2>&1; then \
+	  echo "ThreadSanitizer found data races:"; cat build/tsan/reports/tsan.*; exit 1; \
+	else echo "ThreadSanitizer: no reports"; fi
+
+# ---- fuzzing (libFuzzer, Debian's clang) -------------------------------------------
+# The library, the LCM types and the server's request code built with clang
+# and ASan + UBSan; one target per input the project parses. Each run starts
+# from the committed corpus and writes what it finds to build/fuzz/.
+FUZZ_B       := build/fuzz
+FUZZ_SAN     := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
+FUZZ_TARGETS := weights request
+FUZZ_SECONDS ?= 600
+FUZZ_TEST_SECONDS ?= 5
+FUZZ_BINS    := $(FUZZ_TARGETS:%=$(FUZZ_B)/fuzz_%)
+
+fuzz-build:
+	@$(MAKE) --no-print-directory lcmgen
+	@$(MAKE) --no-print-directory B=$(FUZZ_B) CC=clang CXX=clang++ OPT=-O1 WARN="$(WARN) -Wno-unknown-warning-option" \
+	  EXTRA="$(FUZZ_SAN) -fsanitize=fuzzer-no-link" $(FUZZ_BINS)
+
+$(FUZZ_B)/fuzz_%: tests/fuzz/fuzz_%.c $(FUZZ_B)/libsslrl_server.a $(FUZZ_B)/libsslrl.a $(FUZZ_B)/liblcmtypes.a
+	$(CC) $(CPPFLAGS_ALL) -Iserver $(CFLAGS_ALL) $(FUZZ_SAN) -fsanitize=fuzzer -c $< -o $@.o
+	$(CXX) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $@.o $(FUZZ_B)/libsslrl_server.a $(FUZZ_B)/libsslrl.a \
+	  $(FUZZ_B)/liblcmtypes.a $(LDLIBS_ALL)
+
+fuzz: all fuzz-build
+	@for t in $(FUZZ_TARGETS); do \
+	  mkdir -p $(FUZZ_B)/corpus-$$t $(FUZZ_B)/artifacts; \
+	  echo "fuzz: $$t for $(FUZZ_SECONDS) s (corpus tests/fuzz/corpus/$$t)"; \
+	  ASAN_OPTIONS=detect_leaks=0 UBSAN_OPTIONS=print_stacktrace=1 nice -n 10 $(FUZZ_B)/fuzz_$$t \
+	    -max_total_time=$(FUZZ_SECONDS) -timeout=30 -rss_limit_mb=2048 -print_final_stats=1 \
+	    -artifact_prefix=$(FUZZ_B)/artifacts/$$t- $(FUZZ_B)/corpus-$$t tests/fuzz/corpus/$$t \
+	    > $(FUZZ_B)/fuzz-$$t.log 2>&1 || { tail -60 $(FUZZ_B)/fuzz-$$t.log; \
+	      echo "fuzz: $$t FAILED; the input is in $(FUZZ_B)/artifacts/"; exit 1; }; \
+	  grep -E 'stat::number_of_executed_units|stat::new_units_added' $(FUZZ_B)/fuzz-$$t.log | tr '\n' ' '; echo; \
+	done; echo "fuzz: $(words $(FUZZ_TARGETS)) passed, 0 failed"
 
 # ---- main job ------------------------------------------------------------------
 demo: all
