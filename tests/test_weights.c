@@ -424,7 +424,7 @@ static void test_ssl_round_trip(void **state)
     size_t len;
     uint8_t *b = read_all(f->path, &len);
     b[OFF_ROBOT] = 7;
-    fix_crc(b, len);
+    sslrl_test_fix_crc(b, len);
     write_all(f->path, b, len);
     expect_load(f->path, 1, SSLRL_EFORMAT, "robot_model");
     free(b);
