@@ -152,9 +152,11 @@ static void quantiles(double *v, int n, double *median, double *p90, double *max
 int trace_replay(const trace *t, const sslrl_world_params *p, trace_errors *e, sslrl_state *pred)
 {
     sslrl_world_params q = *p;
-    q.field.length = 40; /* no terminal rule may cut a step short */
-    q.field.width = 40;
-    q.episode_limit = 1e9;
+    /* no terminal rule may cut a step short: the largest field and episode
+     * the world's bounds allow (sslrl_world_params_validate) */
+    q.field.length = 30;
+    q.field.width = 30;
+    q.episode_limit = 600;
     sslrl_world *w;
     if (sslrl_world_create(&q, &w) != 0)
         return -1;
