@@ -165,6 +165,27 @@ static int same_field(const sslrl_field *a, const sslrl_field *b)
            a->defense_width == b->defense_width && a->defense_depth == b->defense_depth;
 }
 
+/* One decision on the costliest kind of state (the ball at the kicker:
+ * every translation is a contact rollout, the kicks are followed to their
+ * end), so that every page the handle's decisions use is resident before
+ * the set serves: after start, and after each reload, the server's memory
+ * stays where it is (a handle's buffers are allocated when it is made, but
+ * the kernel backs them only when a decision first writes them). */
+static void warm_up(sslrl_skill *k, const sslrl_experiment *ex, const sslrl_world_params *p)
+{
+    sslrl_state s;
+    if (sslrl_experiment_start(ex, p, 1, &s) != SSLRL_OK)
+        return;
+    double h = atan2(-s.ball[1], p->field.length / 2 - s.ball[0]);
+    double d = (p->robot_model == SSLRL_ROBOT_SSL ? p->kicker_distance : p->robot_radius) +
+               p->ball_radius + 0.002;
+    s.robot[0] = s.ball[0] - d * cos(h);
+    s.robot[1] = s.ball[1] - d * sin(h);
+    s.robot[2] = h;
+    sslrl_decision dd;
+    (void)sslrl_skill_decide(k, &s, &dd);
+}
+
 static int load_one(srv_skillset *set, const char *path, const srv_world *world, FILE *log,
                     char *err, size_t errlen)
 {
@@ -209,6 +230,8 @@ static int load_one(srv_skillset *set, const char *path, const srv_world *world,
             if (rc != SSLRL_OK)
                 set_err(err, errlen, "%s: cannot build the skill: %s", path, sslrl_strerror(rc));
         }
+        for (int w = 0; rc == SSLRL_OK && w < set->n_workers; w++)
+            warm_up(set->skills[e][w], ex, &meta.world);
         if (rc == SSLRL_OK) {
             set->have[e] = 1;
             set->params[e] = meta.world;

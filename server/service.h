@@ -68,7 +68,8 @@ int srv_world_make(sslrl_field_preset field, sslrl_robot_model robot, srv_world 
  * expN.sslrlw must hold experiment N. Every file must have been trained on
  * the world's field and robot model (the server's --field and --robot),
  * and no two files may hold the same experiment. Builds n_workers skill
- * handles per experiment. On failure returns a negative sslrl code, writes
+ * handles per experiment, each warmed up by one decision (its memory
+ * resident before it serves). On failure returns a negative sslrl code, writes
  * nothing to *out and explains in err (which file, and why). Logs the
  * directory it serves and one line per loaded file to `log` (may be NULL). */
 int srv_skillset_load(const char *const *paths, int n_paths, const srv_world *world,
