@@ -47,11 +47,12 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
             abort();
         sslrl_mlp_destroy(m);
     }
-    sslrl_field field;
-    sslrl_field_preset_get(SSLRL_FIELD_PAPER, &field);
+    srv_world world;
+    if (srv_world_make(SSLRL_FIELD_PAPER, SSLRL_ROBOT_PAPER, &world) != SSLRL_OK)
+        abort();
     char err[512];
     const char *paths[1] = {dir};
-    if (srv_skillset_load(paths, 1, &field, 1, NULL, &set, err, sizeof err) != SSLRL_OK) {
+    if (srv_skillset_load(paths, 1, &world, 1, NULL, &set, err, sizeof err) != SSLRL_OK) {
         fprintf(stderr, "fuzz_request: %s\n", err);
         abort();
     }
