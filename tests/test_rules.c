@@ -15,6 +15,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "support_weights.h"
 #include "sslrl/error.h"
 #include "sslrl/experiment.h"
 #include "sslrl/skill.h"
@@ -292,7 +293,9 @@ static void test_skill_load(void **st)
     assert_int_equal(sslrl_skill_load(path, 4, &k, NULL, err, sizeof err), SSLRL_EMISMATCH);
     assert_non_null(strstr(err, path));
     assert_null(k);
-    write_weights(path, 3, 0.0, SSLRL_FIELD_PAPER);
+    /* gamma 0: saving refuses it, so the file is patched (checksum fixed) */
+    write_weights(path, 3, 0.9, SSLRL_FIELD_PAPER);
+    assert_int_equal(sslrl_test_patch_weights(path, 0.9, 0.0), 1);
     assert_int_equal(sslrl_skill_load(path, 3, &k, NULL, err, sizeof err), SSLRL_EFORMAT);
     assert_non_null(strstr(err, "gamma"));
     assert_null(k);
