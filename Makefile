@@ -215,7 +215,7 @@ test-tsan:
 	  build/tsan/bin/sslrl-server $(TSAN_TESTS:%=build/tsan/tests/%)
 	@rm -rf build/tsan/reports && mkdir -p build/tsan/reports
 	@TSAN_OPTIONS="log_path=$(CURDIR)/build/tsan/reports/tsan second_deadlock_stack=1 suppressions=$(CURDIR)/tests/tsan.supp" \
-	  SSLRL_SANITIZED=1 SSLRL_BUILD=build/tsan sh -c 'ok=0; for t in $(TSAN_TESTS); do \
+	  SSLRL_SANITIZED=1 SSLRL_TSAN=1 SSLRL_BUILD=build/tsan sh -c 'ok=0; for t in $(TSAN_TESTS); do \
 	    echo "== build/tsan/tests/$$t (ThreadSanitizer)"; tests/netns-run build/tsan/tests/$$t || ok=1; done; exit $$ok'
 	@if ls build/tsan/reports/tsan.* >/dev/null 2>&1; then \
 	  echo "ThreadSanitizer found data races:"; cat build/tsan/reports/tsan.*; exit 1; \

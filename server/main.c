@@ -941,7 +941,9 @@ static void shut_down(server *srv)
         pthread_join(srv->workers[i].thread, NULL);
     finish_all(srv, &srv->workers[0]);
     report(srv, 0);
+    pthread_mutex_lock(&srv->mu); /* a reload in progress still counts */
     srv_counters_print_summary(&srv->counters, (mono_ns() - srv->start_ns) / 1e9, stderr);
+    pthread_mutex_unlock(&srv->mu);
     stop_loader(srv); /* after the summary: a reload in progress ends first */
     lcm_unsubscribe(srv->rx, srv->sub);
     if (srv->tx != srv->rx)
@@ -1004,7 +1006,9 @@ int main(int argc, char **argv)
     request_load(srv);
     rc = wait_first_load(srv, sig_fd);
     if (rc == 2) { /* stopped before it ever ran: exit 0 with the (empty) summary */
+        pthread_mutex_lock(&srv->mu);
         srv_counters_print_summary(&srv->counters, (mono_ns() - srv->start_ns) / 1e9, stderr);
+        pthread_mutex_unlock(&srv->mu);
         return 0;
     }
     if (rc != 0 || start_lcm(srv) != 0 || start_workers(srv) != 0)

@@ -957,6 +957,10 @@ static void make_wide_weights(const char *path, int e, int width, int hidden_lay
 static void test_reload_keeps_intake(void **state)
 {
     fixture *f = *state;
+    if (getenv("SSLRL_TSAN")) { /* a timing test: its warm-ups of 1024-wide nets take minutes there */
+        print_message("SKIPPED under ThreadSanitizer\n");
+        skip();
+    }
     char p1[256], p2[256];
     fx_weights_path(f, 1, p1, sizeof p1);
     fx_weights_path(f, 2, p2, sizeof p2);
