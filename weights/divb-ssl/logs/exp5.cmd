@@ -1,0 +1,1 @@
+sslrl-train -e 5 -n 3 --gamma 1 --sample 3000 --replay 3000 --sweeps 1 --threads 1 --epochs 300 --l2 1e-4 --init-value 0.3 --tests 3 --epsilon 0.3 --epsilon-min 0.05 --select 30 --seed 1 --field divb --robot ssl --init weights/divb-ssl/exp3.sslrlw --curve weights/divb-ssl/curves/exp5.csv -o weights/divb-ssl/exp5.sslrlw
