@@ -1,5 +1,20 @@
 #include "sslrl/error.h"
 
+#include <stdarg.h>
+#include <stdio.h>
+
+#include "error_internal.h"
+
+void sslrl__say(char *err, size_t errlen, const char *fmt, ...)
+{
+    if (!err || errlen == 0)
+        return;
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(err, errlen, fmt, ap);
+    va_end(ap);
+}
+
 const char *sslrl_strerror(int code)
 {
     switch (code) {

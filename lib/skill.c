@@ -2,12 +2,12 @@
 #include "sslrl/skill.h"
 
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "sslrl/error.h"
+#include "error_internal.h"
 #include "world_internal.h"
 
 struct sslrl_skill {
@@ -398,21 +398,11 @@ int sslrl_skill_play(sslrl_skill *k, uint64_t seed, double epsilon, sslrl_rng *r
 
 /* ---- loading ------------------------------------------------------------- */
 
-static void load_err(char *err, size_t errlen, const char *fmt, ...)
-{
-    if (!err || !errlen)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(err, errlen, fmt, ap);
-    va_end(ap);
-}
-
 int sslrl_skill_load(const char *path, int expect_experiment, sslrl_skill **out,
                      sslrl_weights_meta *meta, char *err, size_t errlen)
 {
     if (!out) {
-        load_err(err, errlen, "%s: no skill to fill", path ? path : "(null)");
+        sslrl__say(err, errlen, "%s: no skill to fill", path ? path : "(null)");
         return SSLRL_EINVAL;
     }
     sslrl_mlp *m = NULL;
@@ -423,21 +413,21 @@ int sslrl_skill_load(const char *path, int expect_experiment, sslrl_skill **out,
     sslrl_experiment e;
     sslrl_skill *k = NULL;
     if (sslrl_experiment_for_world(md.experiment, &md.world, &e) != SSLRL_OK) {
-        load_err(err, errlen, "%s: experiment %d is not one of 1..6", path, md.experiment);
+        sslrl__say(err, errlen, "%s: experiment %d is not one of 1..6", path, md.experiment);
         rc = SSLRL_EFORMAT;
     } else if (sslrl_world_params_check(&md.world) != SSLRL_OK) {
-        load_err(err, errlen, "%s: impossible world parameters", path);
+        sslrl__say(err, errlen, "%s: impossible world parameters", path);
         rc = SSLRL_EFORMAT;
     } else if (!(md.train.gamma > 0 && md.train.gamma <= 1)) {
-        load_err(err, errlen, "%s: discount gamma %g is not in (0, 1]", path, md.train.gamma);
+        sslrl__say(err, errlen, "%s: discount gamma %g is not in (0, 1]", path, md.train.gamma);
         rc = SSLRL_EFORMAT;
     } else if ((rc = sslrl_skill_create(&e, &md.world, m, md.train.gamma, &k)) != SSLRL_OK) {
-        load_err(err, errlen, "%s: cannot build the skill: %s", path, sslrl_strerror(rc));
+        sslrl__say(err, errlen, "%s: cannot build the skill: %s", path, sslrl_strerror(rc));
     }
     sslrl_mlp_destroy(m);
     if (rc != SSLRL_OK)
         return rc;
-    load_err(err, errlen, "%s", "");
+    sslrl__say(err, errlen, "%s", "");
     *out = k;
     if (meta)
         *meta = md;

@@ -9,7 +9,6 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <math.h>
-#include <stdarg.h>
 #include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -18,6 +17,7 @@
 #include <unistd.h>
 
 #include "sslrl/error.h"
+#include "error_internal.h"
 #include "sslrl/experiment.h"
 
 #define MAGIC "SSLRLWTS"
@@ -426,18 +426,6 @@ out:
 
 /* ---- load ------------------------------------------------------------------ */
 
-static void set_err(char *err, size_t errlen, const char *fmt, ...)
-    __attribute__((format(printf, 3, 4)));
-
-static void set_err(char *err, size_t errlen, const char *fmt, ...)
-{
-    if (!err || errlen == 0)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(err, errlen, fmt, ap);
-    va_end(ap);
-}
 
 /* Reads the whole file into *buf (malloc'd) and its length into *len. */
 static int read_file(const char *path, uint8_t **buf, size_t *len, char *err, size_t errlen)
@@ -447,22 +435,22 @@ static int read_file(const char *path, uint8_t **buf, size_t *len, char *err, si
      * anything but a regular file is refused below, before any read. */
     int fd = open(path, O_RDONLY | O_CLOEXEC | O_NONBLOCK | O_NOCTTY);
     if (fd < 0) {
-        set_err(err, errlen, "%s: cannot open: %s", path, strerror_r(errno, why, sizeof why));
+        sslrl__say(err, errlen, "%s: cannot open: %s", path, strerror_r(errno, why, sizeof why));
         return SSLRL_EIO;
     }
     struct stat st;
     if (fstat(fd, &st) != 0) {
-        set_err(err, errlen, "%s: cannot stat: %s", path, strerror_r(errno, why, sizeof why));
+        sslrl__say(err, errlen, "%s: cannot stat: %s", path, strerror_r(errno, why, sizeof why));
         close(fd);
         return SSLRL_EIO;
     }
     if (!S_ISREG(st.st_mode)) {
-        set_err(err, errlen, "%s: not a regular file", path);
+        sslrl__say(err, errlen, "%s: not a regular file", path);
         close(fd);
         return SSLRL_EIO;
     }
     if (st.st_size > (off_t)MAX_FILE_BYTES) {
-        set_err(err, errlen, "%s: %lld bytes, larger than any weights file (limit %u MiB)", path,
+        sslrl__say(err, errlen, "%s: %lld bytes, larger than any weights file (limit %u MiB)", path,
                 (long long)st.st_size, MAX_FILE_BYTES >> 20);
         close(fd);
         return SSLRL_EFORMAT;
@@ -470,7 +458,7 @@ static int read_file(const char *path, uint8_t **buf, size_t *len, char *err, si
     size_t cap = (size_t)st.st_size, n = 0;
     uint8_t *b = malloc(cap ? cap : 1);
     if (!b) {
-        set_err(err, errlen, "%s: out of memory reading %zu bytes", path, cap);
+        sslrl__say(err, errlen, "%s: out of memory reading %zu bytes", path, cap);
         close(fd);
         return SSLRL_ENOMEM;
     }
@@ -479,7 +467,7 @@ static int read_file(const char *path, uint8_t **buf, size_t *len, char *err, si
         if (r < 0 && errno == EINTR)
             continue;
         if (r < 0) {
-            set_err(err, errlen, "%s: read error: %s", path, strerror_r(errno, why, sizeof why));
+            sslrl__say(err, errlen, "%s: read error: %s", path, strerror_r(errno, why, sizeof why));
             free(b);
             close(fd);
             return SSLRL_EIO;
@@ -500,49 +488,49 @@ static int check_layout(const char *path, const uint8_t *buf, size_t len, int *n
 {
     if (len < MAGIC_LEN) {
         if (len == 0) {
-            set_err(err, errlen, "%s: truncated: the file is empty", path);
+            sslrl__say(err, errlen, "%s: truncated: the file is empty", path);
             return SSLRL_ETRUNCATED;
         }
         if (memcmp(buf, MAGIC, len) == 0) {
-            set_err(err, errlen, "%s: truncated: %zu bytes, ends inside the magic", path, len);
+            sslrl__say(err, errlen, "%s: truncated: %zu bytes, ends inside the magic", path, len);
             return SSLRL_ETRUNCATED;
         }
-        set_err(err, errlen, "%s: not an sslrl weights file (bad magic)", path);
+        sslrl__say(err, errlen, "%s: not an sslrl weights file (bad magic)", path);
         return SSLRL_EFORMAT;
     }
     if (memcmp(buf, MAGIC, MAGIC_LEN) != 0) {
-        set_err(err, errlen, "%s: not an sslrl weights file (bad magic)", path);
+        sslrl__say(err, errlen, "%s: not an sslrl weights file (bad magic)", path);
         return SSLRL_EFORMAT;
     }
     if (len < OFF_VERSION + 4) {
-        set_err(err, errlen, "%s: truncated: %zu bytes, ends inside the format version", path, len);
+        sslrl__say(err, errlen, "%s: truncated: %zu bytes, ends inside the format version", path, len);
         return SSLRL_ETRUNCATED;
     }
     uint32_t version = peek_u32(buf, OFF_VERSION);
     if (version != SSLRL_WEIGHTS_VERSION) {
-        set_err(err, errlen, "%s: format version %u, this build reads version %d", path, version,
+        sslrl__say(err, errlen, "%s: format version %u, this build reads version %d", path, version,
                 SSLRL_WEIGHTS_VERSION);
         return SSLRL_EVERSION;
     }
     if (len < FIXED_BYTES) {
-        set_err(err, errlen, "%s: truncated: %zu bytes, ends inside the %zu-byte header", path, len,
+        sslrl__say(err, errlen, "%s: truncated: %zu bytes, ends inside the %zu-byte header", path, len,
                 (size_t)FIXED_BYTES);
         return SSLRL_ETRUNCATED;
     }
     uint32_t nl = peek_u32(buf, OFF_LAYERS);
     if (nl < 2 || nl > SSLRL_MLP_MAX_LAYERS) {
-        set_err(err, errlen, "%s: %u layers, not in 2..%d", path, nl, SSLRL_MLP_MAX_LAYERS);
+        sslrl__say(err, errlen, "%s: %u layers, not in 2..%d", path, nl, SSLRL_MLP_MAX_LAYERS);
         return SSLRL_EFORMAT;
     }
     if (len < FIXED_BYTES + 4 * (size_t)nl) {
-        set_err(err, errlen, "%s: truncated: %zu bytes, ends inside the layer sizes", path, len);
+        sslrl__say(err, errlen, "%s: truncated: %zu bytes, ends inside the layer sizes", path, len);
         return SSLRL_ETRUNCATED;
     }
     size_t np = 0;
     for (uint32_t l = 0; l < nl; l++) {
         uint32_t s = peek_u32(buf, FIXED_BYTES + 4 * (size_t)l);
         if (s < 1 || s > SSLRL_MLP_MAX_WIDTH || (l == nl - 1 && s != 1)) {
-            set_err(err, errlen, "%s: layer %u has %u units (want 1..%d, and 1 for the output)",
+            sslrl__say(err, errlen, "%s: layer %u has %u units (want 1..%d, and 1 for the output)",
                     path, l, s, SSLRL_MLP_MAX_WIDTH);
             return SSLRL_EFORMAT;
         }
@@ -552,17 +540,17 @@ static int check_layout(const char *path, const uint8_t *buf, size_t len, int *n
     }
     const size_t want = FIXED_BYTES + 4 * (size_t)nl + 16 * (size_t)sizes[0] + 8 * np + 4;
     if (len < want) {
-        set_err(err, errlen, "%s: truncated: %zu bytes, the header implies %zu", path, len, want);
+        sslrl__say(err, errlen, "%s: truncated: %zu bytes, the header implies %zu", path, len, want);
         return SSLRL_ETRUNCATED;
     }
     if (len > want) {
-        set_err(err, errlen, "%s: %zu bytes of unexpected data after the checksum", path,
+        sslrl__say(err, errlen, "%s: %zu bytes of unexpected data after the checksum", path,
                 len - want);
         return SSLRL_EFORMAT;
     }
     uint32_t stored = peek_u32(buf, len - 4), computed = crc32_ieee(buf, len - 4);
     if (stored != computed) {
-        set_err(err, errlen, "%s: checksum mismatch (stored %08x, computed %08x): file corrupt",
+        sslrl__say(err, errlen, "%s: checksum mismatch (stored %08x, computed %08x): file corrupt",
                 path, stored, computed);
         return SSLRL_ECHECKSUM;
     }
@@ -584,7 +572,7 @@ static int parse(const char *path, const uint8_t *buf, size_t len, int expect, i
     memset(&mt, 0, sizeof mt);
     uint32_t exp = peek_u32(buf, OFF_EXPERIMENT);
     if (exp < SSLRL_EXPERIMENT_MIN || exp > SSLRL_EXPERIMENT_MAX) {
-        set_err(err, errlen, "%s: experiment %u, not in %d..%d", path, exp, SSLRL_EXPERIMENT_MIN,
+        sslrl__say(err, errlen, "%s: experiment %u, not in %d..%d", path, exp, SSLRL_EXPERIMENT_MIN,
                 SSLRL_EXPERIMENT_MAX);
         return SSLRL_EFORMAT;
     }
@@ -592,28 +580,28 @@ static int parse(const char *path, const uint8_t *buf, size_t len, int expect, i
     const uint8_t *p = buf + OFF_WORLD;
     const char *bad = get_world(&p, &mt.world);
     if (bad) {
-        set_err(err, errlen, "%s: world parameter %s is impossible (not finite or unknown)",
+        sslrl__say(err, errlen, "%s: world parameter %s is impossible (not finite or unknown)",
                 path, bad);
         return SSLRL_EFORMAT;
     }
     char why[192];
     if (sslrl_world_params_validate(&mt.world, why, sizeof why) != SSLRL_OK) {
-        set_err(err, errlen, "%s: world parameter %s", path, why);
+        sslrl__say(err, errlen, "%s: world parameter %s", path, why);
         return SSLRL_EFORMAT;
     }
     get_meta(&p, &mt.train);
     if (meta_problem(&mt.train, why, sizeof why)) {
-        set_err(err, errlen, "%s: training record: %s", path, why);
+        sslrl__say(err, errlen, "%s: training record: %s", path, why);
         return SSLRL_EFORMAT;
     }
     if (expect != 0 && mt.experiment != expect) {
-        set_err(err, errlen, "%s: written for experiment %d, expected %d", path, mt.experiment,
+        sslrl__say(err, errlen, "%s: written for experiment %d, expected %d", path, mt.experiment,
                 expect);
         return SSLRL_EMISMATCH;
     }
     const int nf = feature_count(mt.experiment, &mt.world);
     if (sizes[0] != nf) {
-        set_err(err, errlen, "%s: the net has %d inputs, experiment %d needs %d", path, sizes[0],
+        sslrl__say(err, errlen, "%s: the net has %d inputs, experiment %d needs %d", path, sizes[0],
                 mt.experiment, nf);
         return SSLRL_EMISMATCH;
     }
@@ -627,7 +615,7 @@ static int parse(const char *path, const uint8_t *buf, size_t len, int expect, i
     for (int i = 0; i < sizes[0]; i++) {
         if (!(fabs(off[i]) <= MAX_NORM) || !(fabs(sc[i]) >= 1 / MAX_NORM) ||
             !(fabs(sc[i]) <= MAX_NORM)) {
-            set_err(err, errlen,
+            sslrl__say(err, errlen,
                     "%s: normalisation of input %d is impossible (offset %g, scale %g; want "
                     "|offset| <= %g, %g <= |scale| <= %g)",
                     path, i, off[i], sc[i], MAX_NORM, 1 / MAX_NORM, MAX_NORM);
@@ -637,14 +625,14 @@ static int parse(const char *path, const uint8_t *buf, size_t len, int expect, i
     sslrl_mlp *m;
     rc = sslrl_mlp_create(n_layers, sizes, max_batch, 0, &m);
     if (rc != SSLRL_OK) {
-        set_err(err, errlen, "%s: cannot create the net: %s", path, sslrl_strerror(rc));
+        sslrl__say(err, errlen, "%s: cannot create the net: %s", path, sslrl_strerror(rc));
         return rc;
     }
     double *prm = sslrl_mlp_params(m);
     for (size_t i = 0; i < np; i++) {
         prm[i] = get_f64(&p);
         if (!(fabs(prm[i]) <= MAX_PARAM)) {
-            set_err(err, errlen, "%s: parameter %zu = %g is not finite or beyond +-%g", path, i,
+            sslrl__say(err, errlen, "%s: parameter %zu = %g is not finite or beyond +-%g", path, i,
                     prm[i], MAX_PARAM);
             sslrl_mlp_destroy(m);
             return SSLRL_EFORMAT;
@@ -661,16 +649,16 @@ int sslrl_weights_parse(const void *buf, size_t len, const char *name, int expec
                         int max_batch, sslrl_mlp **out, sslrl_weights_meta *meta, char *err,
                         size_t errlen)
 {
-    set_err(err, errlen, "%s", "");
+    sslrl__say(err, errlen, "%s", "");
     if (!name)
         name = "(buffer)";
     if ((!buf && len) || !out || max_batch < 1 || expect_experiment < 0 ||
         expect_experiment > SSLRL_EXPERIMENT_MAX) {
-        set_err(err, errlen, "%s: invalid argument to sslrl_weights_parse", name);
+        sslrl__say(err, errlen, "%s: invalid argument to sslrl_weights_parse", name);
         return SSLRL_EINVAL;
     }
     if (len > MAX_FILE_BYTES) {
-        set_err(err, errlen, "%s: %zu bytes, larger than any weights file (limit %u MiB)", name,
+        sslrl__say(err, errlen, "%s: %zu bytes, larger than any weights file (limit %u MiB)", name,
                 len, MAX_FILE_BYTES >> 20);
         return SSLRL_EFORMAT;
     }
@@ -683,10 +671,10 @@ int sslrl_weights_load(const char *path, int expect_experiment, int max_batch,
                        sslrl_mlp **out, sslrl_weights_meta *meta,
                        char *err, size_t errlen)
 {
-    set_err(err, errlen, "%s", "");
+    sslrl__say(err, errlen, "%s", "");
     if (!path || !out || max_batch < 1 || expect_experiment < 0 ||
         expect_experiment > SSLRL_EXPERIMENT_MAX) {
-        set_err(err, errlen, "%s: invalid argument to sslrl_weights_load", path ? path : "(null)");
+        sslrl__say(err, errlen, "%s: invalid argument to sslrl_weights_load", path ? path : "(null)");
         return SSLRL_EINVAL;
     }
     uint8_t *buf;

@@ -3,7 +3,6 @@
 
 #include <math.h>
 #include <pthread.h>
-#include <stdarg.h>
 #include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -12,6 +11,7 @@
 #include <ode/ode.h>
 
 #include "sslrl/error.h"
+#include "error_internal.h"
 #include "world_internal.h"
 
 #define MAX_WALLS 16
@@ -308,17 +308,6 @@ _Static_assert(sizeof(sslrl_world_params) ==
 #define MIN_ROOM 0.5 /* metres between the defense area and the halfway line */
 #define MAX_DECISIONS 100000 /* decision steps in one episode */
 
-static void say(char *why, size_t n, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
-static void say(char *why, size_t n, const char *fmt, ...)
-{
-    if (!why || !n)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(why, n, fmt, ap);
-    va_end(ap);
-}
-
 static double param_get(const sslrl_world_params *p, const param_bound *b)
 {
     double d;
@@ -335,68 +324,68 @@ static int check_relations(const sslrl_world_params *p, char *why, size_t n)
     const double reach = rounded ? f->defense_radius : f->defense_depth;
     const double half = rounded ? f->defense_stretch / 2 + f->defense_radius : f->defense_width / 2;
     if (f->goal_width + 2 * f->goal_wall >= f->width) {
-        say(why, n, "field.goal_width = %g m: the goal and its walls (%g m) must be narrower "
+        sslrl__say(why, n, "field.goal_width = %g m: the goal and its walls (%g m) must be narrower "
             "than field.width = %g m", f->goal_width, f->goal_width + 2 * f->goal_wall, f->width);
         return SSLRL_EINVAL;
     }
     if (reach > f->length / 2 - MIN_ROOM) {
-        say(why, n, "field.%s = %g m: the defense area must end at least %g m before the "
+        sslrl__say(why, n, "field.%s = %g m: the defense area must end at least %g m before the "
             "halfway line (at most %g m on this field), or no episode can be placed",
             rounded ? "defense_radius" : "defense_depth", reach, MIN_ROOM,
             f->length / 2 - MIN_ROOM);
         return SSLRL_EINVAL;
     }
     if (half >= f->width / 2) {
-        say(why, n, "field.%s = %g m: the defense area (%g m wide) must be narrower than "
+        sslrl__say(why, n, "field.%s = %g m: the defense area (%g m wide) must be narrower than "
             "field.width = %g m", rounded ? "defense_radius" : "defense_width",
             rounded ? f->defense_radius : f->defense_width, 2 * half, f->width);
         return SSLRL_EINVAL;
     }
     if (2 * p->ball_radius >= f->goal_width) {
-        say(why, n, "ball_radius = %g m: the ball must fit in the goal (field.goal_width = %g m)",
+        sslrl__say(why, n, "ball_radius = %g m: the ball must fit in the goal (field.goal_width = %g m)",
             p->ball_radius, f->goal_width);
         return SSLRL_EINVAL;
     }
     if (p->kicker_half_width > p->robot_radius) {
-        say(why, n, "kicker_half_width = %g m: at most robot_radius = %g m",
+        sslrl__say(why, n, "kicker_half_width = %g m: at most robot_radius = %g m",
             p->kicker_half_width, p->robot_radius);
         return SSLRL_EINVAL;
     }
     double steps = p->decision_step / p->substep;
     if (fabs(steps - floor(steps + 0.5)) > 1e-9 || steps < 1 - 1e-9 ||
         steps > SSLRL_MAX_SUBSTEPS + 1e-9) {
-        say(why, n, "decision_step = %g s: must be a whole number 1..%d of substep = %g s",
+        sslrl__say(why, n, "decision_step = %g s: must be a whole number 1..%d of substep = %g s",
             p->decision_step, SSLRL_MAX_SUBSTEPS, p->substep);
         return SSLRL_EINVAL;
     }
     if (p->kick_duration > p->decision_step) {
-        say(why, n, "kick_duration = %g s: at most decision_step = %g s", p->kick_duration,
+        sslrl__say(why, n, "kick_duration = %g s: at most decision_step = %g s", p->kick_duration,
             p->decision_step);
         return SSLRL_EINVAL;
     }
     if (p->robot_model == SSLRL_ROBOT_SSL) {
         if (p->kicker_distance >= p->robot_radius) {
-            say(why, n, "kicker_distance = %g m: must be less than robot_radius = %g m",
+            sslrl__say(why, n, "kicker_distance = %g m: must be less than robot_radius = %g m",
                 p->kicker_distance, p->robot_radius);
             return SSLRL_EINVAL;
         }
         double chord = sqrt(p->robot_radius * p->robot_radius -
                             p->kicker_distance * p->kicker_distance);
         if (p->kicker_half_width > chord) {
-            say(why, n, "kicker_half_width = %g m: the plate must fit the robot's body (at most "
+            sslrl__say(why, n, "kicker_half_width = %g m: the plate must fit the robot's body (at most "
                 "%g m at kicker_distance = %g m)", p->kicker_half_width, chord,
                 p->kicker_distance);
             return SSLRL_EINVAL;
         }
         if (p->kick_speed > p->ball_max_speed) {
-            say(why, n, "kick_speed = %g m/s: at most ball_max_speed = %g m/s", p->kick_speed,
+            sslrl__say(why, n, "kick_speed = %g m/s: at most ball_max_speed = %g m/s", p->kick_speed,
                 p->ball_max_speed);
             return SSLRL_EINVAL;
         }
     }
     double decisions = p->episode_limit / p->decision_step;
     if (decisions < 1 || decisions > MAX_DECISIONS) {
-        say(why, n, "episode_limit = %g s: must be 1..%d decision steps of %g s",
+        sslrl__say(why, n, "episode_limit = %g s: must be 1..%d decision steps of %g s",
             p->episode_limit, MAX_DECISIONS, p->decision_step);
         return SSLRL_EINVAL;
     }
@@ -405,19 +394,19 @@ static int check_relations(const sslrl_world_params *p, char *why, size_t n)
 
 int sslrl_world_params_validate(const sslrl_world_params *p, char *why, size_t whylen)
 {
-    say(why, whylen, "%s", "");
+    sslrl__say(why, whylen, "%s", "");
     if (!p) {
-        say(why, whylen, "no world parameters");
+        sslrl__say(why, whylen, "no world parameters");
         return SSLRL_EINVAL;
     }
     const int shape = (int)p->field.defense_shape, model = p->robot_model;
     if (shape != SSLRL_DEFENSE_ROUNDED && shape != SSLRL_DEFENSE_RECT) {
-        say(why, whylen, "field.defense_shape = %d: not %d (rounded) or %d (rectangle)", shape,
+        sslrl__say(why, whylen, "field.defense_shape = %d: not %d (rounded) or %d (rectangle)", shape,
             SSLRL_DEFENSE_ROUNDED, SSLRL_DEFENSE_RECT);
         return SSLRL_EINVAL;
     }
     if (model != SSLRL_ROBOT_PAPER && model != SSLRL_ROBOT_SSL) {
-        say(why, whylen, "robot_model = %d: not %d (paper) or %d (ssl)", model, SSLRL_ROBOT_PAPER,
+        sslrl__say(why, whylen, "robot_model = %d: not %d (paper) or %d (ssl)", model, SSLRL_ROBOT_PAPER,
             SSLRL_ROBOT_SSL);
         return SSLRL_EINVAL;
     }
@@ -427,9 +416,9 @@ int sslrl_world_params_validate(const sslrl_world_params *p, char *why, size_t w
         int used = (b->shape < 0 || b->shape == shape) && (b->model < 0 || b->model == model);
         if (!isfinite(v) || (used && !(v >= b->lo && v <= b->hi))) {
             if (!isfinite(v) || !used)
-                say(why, whylen, "%s = %g: not a finite number", b->name, v);
+                sslrl__say(why, whylen, "%s = %g: not a finite number", b->name, v);
             else
-                say(why, whylen, "%s = %g%s%s: outside its bounds [%g, %g]%s%s", b->name, v,
+                sslrl__say(why, whylen, "%s = %g%s%s: outside its bounds [%g, %g]%s%s", b->name, v,
                     b->unit[0] ? " " : "", b->unit, b->lo, b->hi, b->unit[0] ? " " : "",
                     b->unit);
             return SSLRL_EINVAL;

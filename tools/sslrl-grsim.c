@@ -421,7 +421,6 @@ static int setup(bridge *g)
 
 static int run(bridge *g, int *counts, int *goals)
 {
-    const char *who = g->o.shooter ? "shooter" : "sslrl";
     for (int i = 0; i < g->o.episodes; i++) {
         uint64_t seed = SSLRL_TEST_SEED_BASE + (uint64_t)g->o.first + (uint64_t)i;
         episode_result r;
@@ -438,7 +437,6 @@ static int run(bridge *g, int *counts, int *goals)
                    (unsigned long long)seed, sslrl_outcome_name(r.outcome), r.time, r.decisions,
                    r.missed ? " (some unanswered in time)" : "");
         fflush(stdout);
-        (void)who;
     }
     return 0;
 }

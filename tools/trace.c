@@ -160,13 +160,12 @@ int trace_replay(const trace *t, const sslrl_world_params *p, trace_errors *e, s
     sslrl_world *w;
     if (sslrl_world_create(&q, &w) != 0)
         return -1;
-    double *er = malloc(5 * (size_t)t->n * sizeof *er);
+    double *er = malloc(4 * (size_t)t->n * sizeof *er);
     if (!er) {
         sslrl_world_destroy(w);
         return -1;
     }
-    double *eh = er + t->n, *eb = eh + t->n, *em = eb + t->n, *tmp = em + t->n;
-    (void)tmp;
+    double *eh = er + t->n, *eb = eh + t->n, *em = eb + t->n;
     int nm = 0;
     for (int i = 0; i < t->n; i++) {
         const trace_step *s = &t->steps[i];
