@@ -7,6 +7,7 @@
 #include "sslrl/error.h"
 #include "sslrl/skill.h"
 #include "sslrl/weights.h"
+#include "calib.h"
 #include "tool_common.h"
 
 static void usage(FILE *f)
@@ -16,7 +17,9 @@ static void usage(FILE *f)
             "       sslrl-eval --scripted -e N [options]\n"
             "Plays N greedy test episodes (seeds SSLRL_TEST_SEED_BASE + i, which training never\n"
             "uses) and prints the success rate with its 95 %% Wilson interval and the count of\n"
-            "every failure cause.\n"
+            "every failure cause, and (for a net) how well its values predict the realised\n"
+            "cost-to-go: bias, expected calibration error over ten equal-count bins of the\n"
+            "predicted value, and rank correlation, over every decision and at the starts.\n"
             "  -n, --episodes N   test episodes (default 500)\n"
             "      --first I      first test episode index (default 0)\n"
             "  -e, --experiment N with --scripted: the experiment; with a weights file: the\n"
@@ -29,6 +32,8 @@ static void usage(FILE *f)
             "                     instead of the test seeds\n"
             "      --json         one JSON object on stdout instead of text\n"
             "      --episodes-csv FILE  one line per episode (index, seed, outcome, steps, time)\n"
+            "      --calibration-csv FILE  one line per decision (episode, step, predicted and\n"
+            "                     realised cost-to-go); tools/plot_calibration.py draws it\n"
             "  -q, --quiet        no progress on stderr\n");
 }
 
@@ -36,20 +41,20 @@ typedef struct options {
     long n, first, exp_id;
     int scripted, json, quiet, validation;
     double gamma;          /* 0: the file's */
-    const char *path, *field_name, *csv_path, *robot_name;
+    const char *path, *field_name, *csv_path, *robot_name, *calib_path;
 } options;
 
 /* Returns 0 to evaluate, 1 after --help, 2 on a usage error. */
 static int parse_args(int argc, char **argv, options *o)
 {
-    enum { O_FIRST = 256, O_SCRIPTED, O_GAMMA, O_FIELD, O_JSON, O_CSV, O_VALIDATION, O_ROBOT };
+    enum { O_FIRST = 256, O_SCRIPTED, O_GAMMA, O_FIELD, O_JSON, O_CSV, O_VALIDATION, O_ROBOT, O_CALIB };
     static const struct option longopts[] = {
         {"episodes", required_argument, 0, 'n'}, {"first", required_argument, 0, O_FIRST},
         {"experiment", required_argument, 0, 'e'}, {"scripted", no_argument, 0, O_SCRIPTED},
         {"gamma", required_argument, 0, O_GAMMA}, {"field", required_argument, 0, O_FIELD},
         {"robot", required_argument, 0, O_ROBOT},
         {"json", no_argument, 0, O_JSON},         {"episodes-csv", required_argument, 0, O_CSV},
-        {"validation", no_argument, 0, O_VALIDATION},
+        {"validation", no_argument, 0, O_VALIDATION}, {"calibration-csv", required_argument, 0, O_CALIB},
         {"quiet", no_argument, 0, 'q'},           {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0}};
     memset(o, 0, sizeof *o);
@@ -68,6 +73,7 @@ static int parse_args(int argc, char **argv, options *o)
         case O_JSON: o->json = 1; break;
         case O_CSV: o->csv_path = optarg; break;
         case O_VALIDATION: o->validation = 1; break;
+        case O_CALIB: o->calib_path = optarg; break;
         case 'q': o->quiet = 1; break;
         case 'h': usage(stdout); return 1;
         default: bad = 1;
@@ -78,6 +84,10 @@ static int parse_args(int argc, char **argv, options *o)
         return 2;
     }
     o->path = o->scripted ? NULL : argv[optind];
+    if (o->scripted && o->calib_path) {
+        fprintf(stderr, "sslrl-eval: --calibration-csv needs a net (the scripted baseline has no values)\n");
+        return 2;
+    }
     return 0;
 }
 
@@ -88,6 +98,8 @@ typedef struct policy {
     sslrl_experiment e;
     sslrl_skill *k;
     sslrl_world *w;        /* the scripted baseline's */
+    double *values;        /* the current episode's decision values */
+    int n_values, cap_values, oom;
 } policy;
 
 /* Returns 0, or the exit code after saying why. */
@@ -143,11 +155,31 @@ static int set_up(options *o, policy *pl)
     return 0;
 }
 
-/* One episode from seed to its terminal state. */
+static void keep_value(void *user, const sslrl_state *s, const sslrl_decision *d, int action)
+{
+    (void)s;
+    (void)action;
+    policy *pl = user;
+    if (pl->n_values == pl->cap_values) {
+        int cap = pl->cap_values ? 2 * pl->cap_values : 256;
+        double *v = realloc(pl->values, sizeof(double) * (size_t)cap);
+        if (!v) {
+            pl->oom = 1;
+            return;
+        }
+        pl->values = v;
+        pl->cap_values = cap;
+    }
+    pl->values[pl->n_values++] = d->value;
+}
+
+/* One episode from seed to its terminal state (a net's decision values in
+ * pl->values). */
 static int play_one(policy *pl, uint64_t seed, sslrl_state *fin, int *steps)
 {
+    pl->n_values = 0;
     if (pl->k)
-        return sslrl_skill_play(pl->k, seed, 0, NULL, NULL, NULL, fin, steps);
+        return sslrl_skill_play(pl->k, seed, 0, NULL, keep_value, pl, fin, steps);
     *steps = 0;
     sslrl_experiment_start(&pl->e, &pl->p, seed, fin);
     sslrl_world_set_state(pl->w, fin);
@@ -163,6 +195,7 @@ typedef struct tally {
     int causes[SSLRL_OUTCOME_COUNT];
     long total_steps;
     double seconds;
+    calib values;          /* a net's values against the realised cost-to-go */
 } tally;
 
 /* Plays the n episodes (their seeds, --episodes-csv, progress). Returns 0
@@ -188,6 +221,11 @@ static int run(const options *o, policy *pl, tally *t)
         }
         t->causes[fin.outcome]++;
         t->total_steps += steps;
+        if (pl->k && (pl->oom || calib_add_episode(&t->values, o->first + i, pl->values, pl->n_values,
+                                                   (sslrl_outcome)fin.outcome) != 0)) {
+            fprintf(stderr, "sslrl-eval: out of memory\n");
+            return 1;
+        }
         if (csv)
             fprintf(csv, "%ld,%llu,%s,%d,%.2f\n", o->first + i, (unsigned long long)seed,
                     sslrl_outcome_name((sslrl_outcome)fin.outcome), steps, fin.time);
@@ -202,7 +240,37 @@ static int run(const options *o, policy *pl, tally *t)
     if (csv)
         fclose(csv);
     t->seconds = tool_now() - t0;
+    if (o->calib_path) {
+        FILE *f = fopen(o->calib_path, "w");
+        int bad = !f || calib_write_csv(&t->values, f) != 0;
+        if ((f && fclose(f) != 0) || bad) {
+            fprintf(stderr, "sslrl-eval: cannot write %s: %s\n", o->calib_path, strerror(errno));
+            return 1;
+        }
+    }
     return 0;
+}
+
+static void report_json_calibration(const calib_summary *c)
+{
+    printf(", \"calibration\": {\"decisions\": %ld, \"mean_predicted\": %.4f, \"mean_realised\": %.4f, "
+           "\"bias\": %.4f, \"ece\": %.4f, \"spearman\": %.4f, \"bins\": [",
+           c->n, c->mean_pred, c->mean_real, c->bias, c->ece, c->spearman);
+    for (int b = 0; b < CALIB_BINS; b++)
+        printf("%s{\"n\": %ld, \"predicted\": %.4f, \"realised\": %.4f}", b ? ", " : "", c->bin_n[b],
+               c->bin_pred[b], c->bin_real[b]);
+    printf("], \"start\": {\"episodes\": %ld, \"bias\": %.4f, \"sd_predicted\": %.4f, "
+           "\"sd_realised\": %.4f, \"spearman\": %.4f}}",
+           c->n_start, c->start_bias, c->start_sd_pred, c->start_sd_real, c->start_spearman);
+}
+
+static void report_text_calibration(const calib_summary *c)
+{
+    printf("  values against the realised cost-to-go, %ld decisions: bias %+.4f (predicted %.4f, "
+           "realised %.4f), ECE %.4f (%d equal-count bins), Spearman %.3f\n",
+           c->n, c->bias, c->mean_pred, c->mean_real, c->ece, CALIB_BINS, c->spearman);
+    printf("  at the %ld starts: bias %+.4f, sd predicted %.4f / realised %.4f, Spearman %.3f\n", c->n_start,
+           c->start_bias, c->start_sd_pred, c->start_sd_real, c->start_spearman);
 }
 
 static void report(const options *o, const tally *t)
@@ -212,13 +280,18 @@ static void report(const options *o, const tally *t)
     double lo, hi;
     tool_wilson(goals, (int)n, &lo, &hi);
     const char *what = o->scripted ? "scripted baseline" : o->path;
+    calib_summary cs;
+    int have_calib = !o->scripted && calib_summarise(&t->values, &cs) == 0;
     if (o->json) {
         printf("{\"experiment\": %ld, \"policy\": \"%s\", \"episodes\": %ld, \"first\": %ld, "
                "\"goals\": %d, \"success_rate\": %.4f, \"wilson95\": [%.4f, %.4f], \"causes\": {",
                o->exp_id, what, n, o->first, goals, (double)goals / n, lo, hi);
         for (int c = 1; c < SSLRL_OUTCOME_COUNT; c++)
             printf("%s\"%s\": %d", c > 1 ? ", " : "", sslrl_outcome_name((sslrl_outcome)c), t->causes[c]);
-        printf("}, \"mean_steps\": %.1f, \"seconds\": %.1f}\n", (double)t->total_steps / n, t->seconds);
+        printf("}, \"mean_steps\": %.1f, \"seconds\": %.1f", (double)t->total_steps / n, t->seconds);
+        if (have_calib)
+            report_json_calibration(&cs);
+        printf("}\n");
     } else {
         printf("experiment %ld, %s: %d/%ld goals = %.1f %% (95 %% Wilson %.1f-%.1f %%)\n", o->exp_id, what,
                goals, n, 100.0 * goals / n, 100 * lo, 100 * hi);
@@ -226,6 +299,8 @@ static void report(const options *o, const tally *t)
             if (t->causes[c])
                 printf("  %-10s %d\n", sslrl_outcome_name((sslrl_outcome)c), t->causes[c]);
         printf("  mean %.1f decisions per episode, %.1f s\n", (double)t->total_steps / n, t->seconds);
+        if (have_calib)
+            report_text_calibration(&cs);
     }
 }
 
@@ -240,10 +315,13 @@ int main(int argc, char **argv)
     tally t;
     memset(&t, 0, sizeof t);
     rc = set_up(&o, &pl);
+    calib_init(&t.values, o.gamma > 0 ? o.gamma : 1.0);
     if (rc == 0)
         rc = run(&o, &pl, &t);
     if (rc == 0)
         report(&o, &t);
+    calib_free(&t.values);
+    free(pl.values);
     sslrl_skill_destroy(pl.k);
     sslrl_world_destroy(pl.w);
     return rc;

@@ -1,0 +1,227 @@
+/* Calibration of predicted against realised cost-to-go (calib.h). */
+#include "calib.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+void calib_init(calib *c, double gamma)
+{
+    memset(c, 0, sizeof *c);
+    c->gamma = gamma;
+}
+
+void calib_free(calib *c)
+{
+    free(c->pred);
+    free(c->real);
+    free(c->episode);
+    free(c->step);
+    memset(c, 0, sizeof *c);
+}
+
+static int grow(calib *c, size_t need)
+{
+    if (need <= c->cap)
+        return 0;
+    size_t cap = c->cap ? c->cap : 4096;
+    while (cap < need)
+        cap *= 2;
+    double *p = realloc(c->pred, cap * sizeof *p);
+    if (p)
+        c->pred = p;
+    double *r = p ? realloc(c->real, cap * sizeof *r) : NULL;
+    if (r)
+        c->real = r;
+    long *e = r ? realloc(c->episode, cap * sizeof *e) : NULL;
+    if (e)
+        c->episode = e;
+    int *s = e ? realloc(c->step, cap * sizeof *s) : NULL;
+    if (!s)
+        return -1;
+    c->step = s;
+    c->cap = cap;
+    return 0;
+}
+
+int calib_add_episode(calib *c, long episode, const double *values, int steps, sslrl_outcome o)
+{
+    if (steps <= 0)
+        return 0;
+    if (grow(c, c->n + (size_t)steps) != 0)
+        return -1;
+    /* backwards from the terminal cost: decisions 0 .. steps-2 lead to live
+     * states (0.01 each, discounted), the last one to the terminal state */
+    double real = sslrl_experiment_cost(o);
+    for (int t = steps - 1; t >= 0; t--) {
+        size_t i = c->n + (size_t)t;
+        c->pred[i] = values[t];
+        c->real[i] = real;
+        c->episode[i] = episode;
+        c->step[i] = t;
+        real = sslrl_experiment_cost(SSLRL_OUTCOME_NONE) + c->gamma * real;
+    }
+    c->n += (size_t)steps;
+    c->n_start++;
+    return 0;
+}
+
+typedef struct keyed {
+    double v;
+    size_t i;
+} keyed;
+
+static int cmp_keyed(const void *a, const void *b)
+{
+    const keyed *x = a, *y = b;
+    if (x->v != y->v)
+        return x->v < y->v ? -1 : 1;
+    return x->i < y->i ? -1 : x->i > y->i;
+}
+
+/* Ranks (1-based, ties averaged) of v[0..n-1] into rank. */
+static int ranks(const double *v, size_t n, double *rank)
+{
+    keyed *k = malloc(n * sizeof *k);
+    if (!k)
+        return -1;
+    for (size_t i = 0; i < n; i++)
+        k[i] = (keyed){v[i], i};
+    qsort(k, n, sizeof *k, cmp_keyed);
+    for (size_t a = 0; a < n;) {
+        size_t b = a;
+        while (b + 1 < n && k[b + 1].v == k[a].v)
+            b++;
+        double r = 0.5 * (double)(a + b) + 1.0;
+        for (size_t j = a; j <= b; j++)
+            rank[k[j].i] = r;
+        a = b + 1;
+    }
+    free(k);
+    return 0;
+}
+
+static double pearson(const double *x, const double *y, size_t n)
+{
+    double mx = 0, my = 0;
+    for (size_t i = 0; i < n; i++) {
+        mx += x[i];
+        my += y[i];
+    }
+    mx /= (double)n;
+    my /= (double)n;
+    double sxy = 0, sxx = 0, syy = 0;
+    for (size_t i = 0; i < n; i++) {
+        sxy += (x[i] - mx) * (y[i] - my);
+        sxx += (x[i] - mx) * (x[i] - mx);
+        syy += (y[i] - my) * (y[i] - my);
+    }
+    return sxx > 0 && syy > 0 ? sxy / sqrt(sxx * syy) : 0.0;
+}
+
+/* Spearman's rank correlation of x and y; NAN out of memory. */
+static double spearman(const double *x, const double *y, size_t n)
+{
+    double *rx = malloc(n * sizeof *rx), *ry = malloc(n * sizeof *ry);
+    double r = NAN;
+    if (rx && ry && ranks(x, n, rx) == 0 && ranks(y, n, ry) == 0)
+        r = pearson(rx, ry, n);
+    free(rx);
+    free(ry);
+    return r;
+}
+
+static double sd(const double *x, size_t n)
+{
+    double m = 0, s = 0;
+    for (size_t i = 0; i < n; i++)
+        m += x[i];
+    m /= (double)n;
+    for (size_t i = 0; i < n; i++)
+        s += (x[i] - m) * (x[i] - m);
+    return n > 1 ? sqrt(s / (double)(n - 1)) : 0.0;
+}
+
+/* The whole-set figures: means, bias, equal-count bins and ECE, Spearman. */
+static int summarise_all(const calib *c, calib_summary *s)
+{
+    size_t n = c->n;
+    keyed *k = malloc(n * sizeof *k);
+    if (!k)
+        return -1;
+    for (size_t i = 0; i < n; i++) {
+        s->mean_pred += c->pred[i];
+        s->mean_real += c->real[i];
+        k[i] = (keyed){c->pred[i], i};
+    }
+    s->mean_pred /= (double)n;
+    s->mean_real /= (double)n;
+    s->bias = s->mean_pred - s->mean_real;
+    qsort(k, n, sizeof *k, cmp_keyed);
+    for (int b = 0; b < CALIB_BINS; b++) {
+        size_t from = n * (size_t)b / CALIB_BINS, to = n * (size_t)(b + 1) / CALIB_BINS;
+        double sp = 0, sr = 0;
+        for (size_t j = from; j < to; j++) {
+            sp += c->pred[k[j].i];
+            sr += c->real[k[j].i];
+        }
+        s->bin_n[b] = (long)(to - from);
+        if (to > from) {
+            s->bin_pred[b] = sp / (double)(to - from);
+            s->bin_real[b] = sr / (double)(to - from);
+            s->ece += (double)(to - from) / (double)n * fabs(s->bin_pred[b] - s->bin_real[b]);
+        }
+    }
+    free(k);
+    s->spearman = spearman(c->pred, c->real, n);
+    return isnan(s->spearman) ? -1 : 0;
+}
+
+/* The figures over the episodes' first decisions. */
+static int summarise_starts(const calib *c, calib_summary *s)
+{
+    size_t m = 0;
+    double *p = malloc(c->n_start * sizeof *p), *r = malloc(c->n_start * sizeof *r);
+    if (!p || !r) {
+        free(p);
+        free(r);
+        return -1;
+    }
+    for (size_t i = 0; i < c->n; i++)
+        if (c->step[i] == 0 && m < c->n_start) {
+            p[m] = c->pred[i];
+            r[m++] = c->real[i];
+        }
+    double mp = 0, mr = 0;
+    for (size_t i = 0; i < m; i++) {
+        mp += p[i];
+        mr += r[i];
+    }
+    s->n_start = (long)m;
+    s->start_bias = m ? (mp - mr) / (double)m : 0.0;
+    s->start_sd_pred = sd(p, m);
+    s->start_sd_real = sd(r, m);
+    s->start_spearman = m ? spearman(p, r, m) : 0.0;
+    free(p);
+    free(r);
+    return isnan(s->start_spearman) ? -1 : 0;
+}
+
+int calib_summarise(const calib *c, calib_summary *s)
+{
+    memset(s, 0, sizeof *s);
+    if (c->n == 0)
+        return -1;
+    s->n = (long)c->n;
+    if (summarise_all(c, s) != 0)
+        return -1;
+    return summarise_starts(c, s);
+}
+
+int calib_write_csv(const calib *c, FILE *f)
+{
+    fprintf(f, "episode,step,predicted,realised\n");
+    for (size_t i = 0; i < c->n; i++)
+        fprintf(f, "%ld,%d,%.6f,%.6f\n", c->episode[i], c->step[i], c->pred[i], c->real[i]);
+    return ferror(f) ? -1 : 0;
+}
