@@ -525,6 +525,15 @@ static int setup(trainer *t)
             return -1;
         }
     }
+    /* A started net (--init) gives the fixed sample its first targets: the
+     * first fit would otherwise pull it towards 0 on every sampled state
+     * and undo the start before any sweep. (A new net keeps the 0 targets,
+     * as the shipped from-scratch nets were trained.) */
+    int rc;
+    if (o->init_path && o->n_sample > 0 && (rc = sweep(t->workers, (int)o->threads, t->net, &t->ds)) != SSLRL_OK) {
+        fprintf(stderr, "sslrl-train: sweep failed: %s\n", sslrl_strerror(rc));
+        return -1;
+    }
     return 0;
 }
 
