@@ -22,6 +22,7 @@ struct sslrl_skill {
     double X[SSLRL_MAX_ACTIONS * SSLRL_MAX_FEATURES];
     double y[SSLRL_MAX_ACTIONS];
     int idx[SSLRL_MAX_ACTIONS];
+    unsigned char unsafe[SSLRL_MAX_ACTIONS]; /* per live next state */
     int cand[SSLRL_MAX_ACTIONS];
     double cand_score[SSLRL_MAX_ACTIONS];
     double ball_xy[2 * SSLRL_MAX_SUBSTEPS];
@@ -268,6 +269,32 @@ static int paper_kick(sslrl_skill *k, const sslrl_state *s, int n_moving)
     return 1;
 }
 
+/* The SSL robot's safety shield (known dynamics, like the kick checks):
+ * marks the live next states from which the robot could not brake before
+ * leaving the field or entering a defense area, after the action's held
+ * steps or after its first step (the one really taken: so that braking
+ * stays possible at the next decision). The lookahead counts them as
+ * failures while any live next state is safe. Returns the safe ones. */
+static int mark_unsafe(sslrl_skill *k, const sslrl_state *s, int n_live)
+{
+    if (k->p.robot_model != SSLRL_ROBOT_SSL)
+        return n_live;
+    const int n_step = (int)lround(k->p.decision_step / k->p.substep);
+    int n_safe = 0;
+    for (int i = 0; i < n_live; i++) {
+        const sslrl_state *nx = &k->next[k->idx[i]];
+        int bad = sslrl__robot_cannot_stay(&k->p, nx->robot, nx->robot_vel);
+        if (!bad && k->e.hold > 1) {
+            double pos[2], vel[2];
+            sslrl__ssl_translation(&k->p, s, &k->cmd[k->idx[i]], n_step, pos, vel);
+            bad = sslrl__robot_cannot_stay(&k->p, pos, vel);
+        }
+        k->unsafe[i] = (unsigned char)bad;
+        n_safe += !bad;
+    }
+    return n_safe;
+}
+
 int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out)
 {
     if (!k || !s || !out || s->outcome != SSLRL_OUTCOME_NONE ||
@@ -323,8 +350,10 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
     if (n_live > 0 && sslrl_mlp_forward_batch(k->m, k->X, n_live, k->y) != SSLRL_OK)
         return SSLRL_EINVAL;
     const double step_cost = e->hold * sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
+    int n_safe = mark_unsafe(k, s, n_live);
     for (int i = 0; i < n_live; i++)
-        k->q[k->idx[i]] = step_cost + k->gamma * k->y[i];
+        k->q[k->idx[i]] = n_safe > 0 && k->unsafe[i] ? sslrl_experiment_cost(SSLRL_OUTCOME_ROBOT_OUT)
+                                                     : step_cost + k->gamma * k->y[i];
 
     /* 5. Next states from which a kick would score are worth 0 after them. */
     rollouts += kick_checks(k, n_live);

@@ -508,6 +508,22 @@ static sslrl_outcome robot_rule(const sslrl_world_params *p, const sslrl_state *
     return SSLRL_OUTCOME_NONE;
 }
 
+int sslrl__robot_cannot_stay(const sslrl_world_params *p, const double r[2], const double v[2])
+{
+    if (p->robot_model != SSLRL_ROBOT_SSL)
+        return 0;
+    const sslrl_field *f = &p->field;
+    double k = sqrt(v[0] * v[0] + v[1] * v[1]) * 0.5 / p->robot_accel; /* stop at r + k v */
+    double x = r[0] + k * v[0], y = r[1] + k * v[1];
+    if (fabs(x) > f->length / 2 || fabs(y) > f->width / 2) /* the field is convex */
+        return 1;
+    enum { N = 8 }; /* the braking path against the defense areas, every 1/8 of it */
+    for (int i = 1; k > 0 && i <= N; i++)
+        if (sslrl_field_in_defense(f, r[0] + k * v[0] * i / N, r[1] + k * v[1] * i / N))
+            return 1;
+    return 0;
+}
+
 double sslrl_world_front_distance(const sslrl_world_params *p)
 {
     return (p->robot_model == SSLRL_ROBOT_SSL ? p->kicker_distance : p->robot_radius) + p->ball_radius;

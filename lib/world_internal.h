@@ -16,6 +16,14 @@ void sslrl__finish_robot(const sslrl_world_params *p, sslrl_state *s, const sslr
 /* The robot's terminal checks alone (out, defense area, time limit), for
  * a state whose pose and velocity are already set. */
 void sslrl__robot_checks(const sslrl_world_params *p, sslrl_state *s);
+/* 1 if the acceleration-limited (SSL) robot at pos with velocity vel, braking
+ * straight at robot_accel, would leave the field or enter a defense area
+ * before it stops (the failures of the robot rule). A state from which it
+ * would not stays so while it brakes (its stopping point does not move),
+ * so a lookahead that counts these next states as failures keeps a robot
+ * that starts at rest on the field and out of the defense areas. Always 0
+ * for the paper model, which stops at once. */
+int sslrl__robot_cannot_stay(const sslrl_world_params *p, const double pos[2], const double vel[2]);
 /* The SSL robot's motion in two independent halves: the translation of
  * command c over n substeps from s, and the turning at omega. Together
  * they are sslrl_world_robot_motion(). */

@@ -136,6 +136,42 @@ static void test_fast_path_ssl_exp2(void **st) { (void)st; check_ssl(2, 40, 5); 
 static void test_fast_path_ssl_exp4(void **st) { (void)st; check_ssl(4, 30, 9); }
 static void test_fast_path_ssl_exp5(void **st) { (void)st; check_ssl(5, 30, 9); }
 
+/* The SSL robot's safety shield: started fast towards a touch line (but
+ * still able to brake before it), a robot driven by an untrained net never
+ * leaves the field nor enters a defense area, and the lookahead did count
+ * some live next states as failures on the way (q = 1 without a terminal
+ * outcome: those it could not have braked from). */
+static void test_ssl_shield_keeps_robot_on_field(void **st)
+{
+    (void)st;
+    sslrl_world_params_init(&P, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL);
+    int shielded = 0;
+    for (uint64_t seed = 1; seed <= 6; seed++) {
+        sslrl_skill *k = make_skill(1, seed);
+        sslrl_state s;
+        assert_int_equal(sslrl_experiment_start(sslrl_skill_experiment(k), &P, seed, &s), SSLRL_OK);
+        double side = seed % 2 ? 1.0 : -1.0, v = 1.5, room = v * v / (2 * P.robot_accel) + 0.05;
+        s.robot[0] = -1.0 + 0.3 * (double)seed;
+        s.robot[1] = side * (P.field.width / 2 - room);
+        s.robot_vel[0] = 0.0;
+        s.robot_vel[1] = side * v;
+        for (int n = 0; n < 40 && s.outcome == SSLRL_OUTCOME_NONE; n++) {
+            sslrl_decision d;
+            assert_int_equal(sslrl_skill_decide(k, &s, &d), SSLRL_OK);
+            const double *q = sslrl_skill_q(k);
+            const sslrl_state *nx = sslrl_skill_next_states(k);
+            for (int a = 0; a < sslrl_skill_experiment(k)->n_actions; a++)
+                shielded += nx[a].outcome == SSLRL_OUTCOME_NONE && q[a] == 1.0;
+            assert_int_equal(sslrl_skill_transition(k, &s, d.action, &s), SSLRL_OK);
+        }
+        assert_int_not_equal(s.outcome, SSLRL_OUTCOME_ROBOT_OUT);
+        assert_int_not_equal(s.outcome, SSLRL_OUTCOME_DEFENSE);
+        sslrl_skill_destroy(k);
+    }
+    print_message("%d live next states counted as failures\n", shielded);
+    assert_true(shielded > 0);
+}
+
 static void test_q_and_argmin(void **st)
 {
     (void)st;
@@ -310,6 +346,7 @@ int main(void)
         cmocka_unit_test_teardown(test_fast_path_ssl_exp2, back_to_paper),
         cmocka_unit_test_teardown(test_fast_path_ssl_exp4, back_to_paper),
         cmocka_unit_test_teardown(test_fast_path_ssl_exp5, back_to_paper),
+        cmocka_unit_test_teardown(test_ssl_shield_keeps_robot_on_field, back_to_paper),
         cmocka_unit_test(test_q_and_argmin),
         cmocka_unit_test(test_scoring_kick_is_chosen),
         cmocka_unit_test(test_errors),

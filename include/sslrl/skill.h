@@ -24,6 +24,15 @@
  * then only has to learn the smooth approach, not the sharp edge of the
  * kicker's reach.
  *
+ * And they keep the SSL robot (acceleration-limited) on the field: a live
+ * next state from which the robot, braking straight at robot_accel, would
+ * cross a field line or enter a defense area before it stops (after the
+ * action's held steps, or after its first step, the one really taken)
+ * counts as a failure, q_a = 1, while any live next state is safe. Braking
+ * keeps a safe state safe, so a robot that starts at rest never drives off
+ * the field or into a defense area by its own motion (a push by the ball or
+ * the keeper aside). The paper model stops at once and has no such check.
+ *
  * A handle owns its world, a copy of the net and every buffer a decision
  * needs: sslrl_skill_decide() never allocates. One handle per thread.
  */
