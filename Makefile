@@ -10,7 +10,7 @@
 #   make install    PREFIX=/usr/local DESTDIR= : headers, libsslrl.a, libsslrl.so
 #                   (soname libsslrl.so.$(SOVERSION)), sslrl.pc, the server and the
 #                   tools, the shipped weights and the .lcm files (share/sslrl/)
-#   make demo       the main job: sslrl-server on the shipped weights against a
+#   make demo       the main job: sslrl-server on the shipped Division B weights against a
 #                   simulated DMM (in a private network namespace)
 #   make deps       install the Debian packages the build needs (as root)
 #

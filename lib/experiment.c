@@ -122,8 +122,7 @@ int sslrl_experiment_start(const sslrl_experiment *e, const sslrl_world_params *
         double a = sslrl_rng_range(&rng, 0, 2 * M_PI);
         s->ball[2] = sp * cos(a);
         s->ball[3] = sp * sin(a);
-        s->ball_roll[0] = s->ball[2]; /* a rolling ball */
-        s->ball_roll[1] = s->ball[3];
+        sslrl_state_assume_rolling(s); /* it starts rolling */
     }
     if (e->keeper_mode == SSLRL_KEEPER_CONFINED) {
         s->keeper[0] = hx;

@@ -803,6 +803,12 @@ int sslrl_state_check(const sslrl_world_params *p, const sslrl_state *s, sslrl_o
     return SSLRL_OK;
 }
 
+void sslrl_state_assume_rolling(sslrl_state *s)
+{
+    s->ball_roll[0] = s->ball[2];
+    s->ball_roll[1] = s->ball[3];
+}
+
 void sslrl_state_mirror(const sslrl_state *in, sslrl_state *out)
 {
     sslrl_state s = *in;

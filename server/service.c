@@ -377,8 +377,7 @@ int srv_request_to_job(const sslrl_skill_request_t *rq, const srv_skillset *set,
     memcpy(s->ball, ball, sizeof s->ball);
     memcpy(s->robot, robot, sizeof s->robot);
     memcpy(s->robot_vel, robot + 3, sizeof s->robot_vel);
-    s->ball_roll[0] = s->ball[2]; /* vision cannot see spin: a rolling ball */
-    s->ball_roll[1] = s->ball[3];
+    sslrl_state_assume_rolling(s); /* vision cannot see spin */
     if (keeper) {
         memcpy(s->keeper, kp, sizeof s->keeper);
         memcpy(s->keeper_home, use_home ? home : kp, sizeof s->keeper_home);

@@ -308,6 +308,41 @@ static void test_skill_load(void **st)
     rmdir(dir);
 }
 
+/* What vision sees: the ball's spin set to its velocity (a rolling ball),
+ * nothing else touched; and on the SSL model a sliding ball then moves
+ * differently from the one taken as rolling. */
+static void test_assume_rolling(void **st)
+{
+    (void)st;
+    sslrl_world_params p;
+    sslrl_world_params_init(&p, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL);
+    sslrl_state s;
+    memset(&s, 0, sizeof s);
+    s.touch_time = -1;
+    s.robot[0] = -2.0;
+    s.ball[2] = 3.0; /* just kicked: sliding, no spin yet */
+    s.ball[3] = -1.0;
+    sslrl_state seen = s;
+    sslrl_state_assume_rolling(&seen);
+    assert_true(seen.ball_roll[0] == 3.0 && seen.ball_roll[1] == -1.0);
+    seen.ball_roll[0] = s.ball_roll[0];
+    seen.ball_roll[1] = s.ball_roll[1];
+    assert_memory_equal(&seen, &s, sizeof s);
+    sslrl_state_assume_rolling(&seen);
+    sslrl_world *w = NULL;
+    assert_int_equal(sslrl_world_create(&p, &w), SSLRL_OK);
+    const sslrl_command still = {0, 0, 0, 0};
+    sslrl_state a, b;
+    assert_int_equal(sslrl_world_set_state(w, &s), SSLRL_OK);
+    sslrl_world_step(w, &still);
+    sslrl_world_get_state(w, &a);
+    assert_int_equal(sslrl_world_set_state(w, &seen), SSLRL_OK);
+    sslrl_world_step(w, &still);
+    sslrl_world_get_state(w, &b);
+    assert_true(hypot(a.ball[2], a.ball[3]) < hypot(b.ball[2], b.ball[3])); /* sliding slows faster */
+    sslrl_world_destroy(w);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -315,6 +350,7 @@ int main(void)
         cmocka_unit_test(test_state_check_refuses_impossible_states),
         cmocka_unit_test(test_state_check_agrees_with_step),
         cmocka_unit_test(test_mirror),
+        cmocka_unit_test(test_assume_rolling),
         cmocka_unit_test(test_kick_speed),
         cmocka_unit_test(test_skill_load),
     };

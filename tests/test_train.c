@@ -110,6 +110,7 @@ static void test_bad_arguments_and_files(void **st)
     assert_int_equal(run("%s/sslrl-train -e 1 -n 1 --epochs 1 -q -o /nonexistent/dir/x.sslrlw 2>/dev/null", bin), 1);
     assert_int_equal(run("%s/sslrl-eval 2>/dev/null", bin), 2);
     assert_int_equal(run("%s/sslrl-eval --scripted -e 1 --calibration-csv %s/c.csv 2>/dev/null", bin, dir), 2);
+    assert_int_equal(run("%s/sslrl-eval --scripted -e 1 --as-seen 2>/dev/null", bin), 2);
     assert_int_equal(run("%s/sslrl-eval %s/missing.sslrlw 2>%s/err.txt", bin, dir, dir), 1);
     assert_int_equal(run("grep -q missing.sslrlw %s/err.txt", dir), 0);
     /* A file cut short, and a file of another experiment. */

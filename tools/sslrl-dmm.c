@@ -65,8 +65,7 @@ static int verify(play *pl, play_robot *r, const sslrl_skill_reply_t *rp)
     dmm *d = pl->hooks.user;
     sslrl_skill *local = pl->skills[r->exp].local;
     sslrl_state told = r->s;
-    told.ball_roll[0] = told.ball[2];
-    told.ball_roll[1] = told.ball[3];
+    sslrl_state_assume_rolling(&told);
     sslrl_decision dec;
     d->verify_checked++;
     if (sslrl_skill_decide(local, &told, &dec) != SSLRL_OK || dec.action != rp->action ||

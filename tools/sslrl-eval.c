@@ -32,6 +32,9 @@ static void usage(FILE *f)
             "                     instead of the test seeds\n"
             "      --json         one JSON object on stdout instead of text\n"
             "      --episodes-csv FILE  one line per episode (index, seed, outcome, steps, time)\n"
+            "      --as-seen      decide on the state as vision (and so sslrl-server) sees it:\n"
+            "                     the ball taken as rolling, its spin unknown; the episode\n"
+            "                     still moves on the true state\n"
             "      --calibration-csv FILE  one line per decision (episode, step, predicted and\n"
             "                     realised cost-to-go); tools/plot_calibration.py draws it\n"
             "  -q, --quiet        no progress on stderr\n");
@@ -39,7 +42,7 @@ static void usage(FILE *f)
 
 typedef struct options {
     long n, first, exp_id;
-    int scripted, json, quiet, validation;
+    int scripted, json, quiet, validation, as_seen;
     double gamma;          /* 0: the file's */
     const char *path, *field_name, *csv_path, *robot_name, *calib_path;
 } options;
@@ -47,7 +50,7 @@ typedef struct options {
 /* Returns 0 to evaluate, 1 after --help, 2 on a usage error. */
 static int parse_args(int argc, char **argv, options *o)
 {
-    enum { O_FIRST = 256, O_SCRIPTED, O_GAMMA, O_FIELD, O_JSON, O_CSV, O_VALIDATION, O_ROBOT, O_CALIB };
+    enum { O_FIRST = 256, O_SCRIPTED, O_GAMMA, O_FIELD, O_JSON, O_CSV, O_VALIDATION, O_ROBOT, O_CALIB, O_AS_SEEN };
     static const struct option longopts[] = {
         {"episodes", required_argument, 0, 'n'}, {"first", required_argument, 0, O_FIRST},
         {"experiment", required_argument, 0, 'e'}, {"scripted", no_argument, 0, O_SCRIPTED},
@@ -55,6 +58,7 @@ static int parse_args(int argc, char **argv, options *o)
         {"robot", required_argument, 0, O_ROBOT},
         {"json", no_argument, 0, O_JSON},         {"episodes-csv", required_argument, 0, O_CSV},
         {"validation", no_argument, 0, O_VALIDATION}, {"calibration-csv", required_argument, 0, O_CALIB},
+        {"as-seen", no_argument, 0, O_AS_SEEN},
         {"quiet", no_argument, 0, 'q'},           {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0}};
     memset(o, 0, sizeof *o);
@@ -74,6 +78,7 @@ static int parse_args(int argc, char **argv, options *o)
         case O_CSV: o->csv_path = optarg; break;
         case O_VALIDATION: o->validation = 1; break;
         case O_CALIB: o->calib_path = optarg; break;
+        case O_AS_SEEN: o->as_seen = 1; break;
         case 'q': o->quiet = 1; break;
         case 'h': usage(stdout); return 1;
         default: bad = 1;
@@ -84,8 +89,8 @@ static int parse_args(int argc, char **argv, options *o)
         return 2;
     }
     o->path = o->scripted ? NULL : argv[optind];
-    if (o->scripted && o->calib_path) {
-        fprintf(stderr, "sslrl-eval: --calibration-csv needs a net (the scripted baseline has no values)\n");
+    if (o->scripted && (o->calib_path || o->as_seen)) {
+        fprintf(stderr, "sslrl-eval: --calibration-csv and --as-seen need a net\n");
         return 2;
     }
     return 0;
@@ -173,11 +178,32 @@ static void keep_value(void *user, const sslrl_state *s, const sslrl_decision *d
     pl->values[pl->n_values++] = d->value;
 }
 
+/* --as-seen: each decision on the state as vision sees it (the ball
+ * rolling), each step from the true state. */
+static int play_as_seen(policy *pl, uint64_t seed, sslrl_state *fin, int *steps)
+{
+    int rc = sslrl_experiment_start(&pl->e, &pl->p, seed, fin);
+    *steps = 0;
+    while (rc == SSLRL_OK && fin->outcome == SSLRL_OUTCOME_NONE) {
+        sslrl_state seen = *fin;
+        sslrl_state_assume_rolling(&seen);
+        sslrl_decision d;
+        if ((rc = sslrl_skill_decide(pl->k, &seen, &d)) != SSLRL_OK)
+            break;
+        keep_value(pl, &seen, &d, d.action);
+        rc = sslrl_skill_transition(pl->k, fin, d.action, fin);
+        ++*steps;
+    }
+    return rc;
+}
+
 /* One episode from seed to its terminal state (a net's decision values in
  * pl->values). */
-static int play_one(policy *pl, uint64_t seed, sslrl_state *fin, int *steps)
+static int play_one(const options *o, policy *pl, uint64_t seed, sslrl_state *fin, int *steps)
 {
     pl->n_values = 0;
+    if (pl->k && o->as_seen)
+        return play_as_seen(pl, seed, fin, steps);
     if (pl->k)
         return sslrl_skill_play(pl->k, seed, 0, NULL, keep_value, pl, fin, steps);
     *steps = 0;
@@ -214,7 +240,7 @@ static int run(const options *o, policy *pl, tally *t)
     for (long i = 0; i < o->n; i++) {
         uint64_t seed = (o->validation ? TOOL_VALIDATION_SEED_BASE : SSLRL_TEST_SEED_BASE) + (uint64_t)(o->first + i);
         sslrl_state fin;
-        int steps = 0, rc = play_one(pl, seed, &fin, &steps);
+        int steps = 0, rc = play_one(o, pl, seed, &fin, &steps);
         if (rc != SSLRL_OK) {
             fprintf(stderr, "sslrl-eval: episode %ld failed: %s\n", o->first + i, sslrl_strerror(rc));
             return 1;

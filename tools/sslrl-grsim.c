@@ -112,8 +112,7 @@ static void vision_state(const bridge *g, const sslrl_state *start, double time,
     track_velocity(&g->ball, v);
     s->ball[2] = v[0];
     s->ball[3] = v[1];
-    s->ball_roll[0] = v[0]; /* vision cannot see spin */
-    s->ball_roll[1] = v[1];
+    sslrl_state_assume_rolling(s); /* vision cannot see spin */
     memcpy(s->robot, g->robot.x[0], sizeof s->robot);
     track_velocity(&g->robot, s->robot_vel);
     if (s->keeper_mode != SSLRL_KEEPER_NONE && g->keeper.n > 0) {

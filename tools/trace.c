@@ -102,8 +102,7 @@ int trace_load(const char *path, trace *t, char *err, size_t errlen)
         memcpy(s->start.ball, r->b, sizeof r->b);
         velocity(rows, (int)i, 1, s->start.robot_vel);
         velocity(rows, (int)i, 0, &s->start.ball[2]);
-        s->start.ball_roll[0] = s->start.ball[2]; /* vision cannot see spin */
-        s->start.ball_roll[1] = s->start.ball[3];
+        sslrl_state_assume_rolling(&s->start); /* vision cannot see spin */
         s->cmd.theta = r->theta;
         s->cmd.v = r->v;
         s->cmd.omega = r->omega;

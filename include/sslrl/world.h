@@ -237,6 +237,12 @@ int sslrl_state_check(const sslrl_world_params *p, const sslrl_state *s, sslrl_o
  * may be the same. */
 void sslrl_state_mirror(const sslrl_state *in, sslrl_state *out);
 
+/* The state as vision sees it: a ball's spin cannot be observed, so the
+ * ball is taken as rolling (ball_roll set to the ball's velocity). What
+ * sslrl-server decides on; a state with a sliding ball (just pushed or
+ * kicked) then decides slightly differently from the true one. */
+void sslrl_state_assume_rolling(sslrl_state *s);
+
 /* A velocity command in the robot's frame, held for one decision step. */
 typedef struct sslrl_command {
     double theta; /* moving direction relative to the heading (rad) */
