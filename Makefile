@@ -205,10 +205,11 @@ test-asan:
 	  SSLRL_SANITIZED=1 tests/run-all build/asan
 
 # ThreadSanitizer: the server, spawned by its tests (floods, SIGHUP storms,
-# reloads), and the tests themselves. Reports go to files (the server's
-# stderr is a test's log); any report fails the pass.
+# reloads), the tests themselves, and the tools' episode loop with its
+# receiving thread (test_play). Reports go to files (the server's stderr is
+# a test's log); any report fails the pass.
 TSAN := -fsanitize=thread -fno-omit-frame-pointer
-TSAN_TESTS := test_server
+TSAN_TESTS := test_server test_play
 test-tsan:
 	@$(MAKE) --no-print-directory lcmgen
 	@$(MAKE) --no-print-directory B=build/tsan EXTRA="$(TSAN)" OPT=-O1 \

@@ -31,13 +31,6 @@ void play_catch_signals(void)
     signal(SIGTERM, on_signal);
 }
 
-uint64_t play_now_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (uint64_t)ts.tv_sec * 1000000000ull + (uint64_t)ts.tv_nsec;
-}
-
 void play_config_default(play_config *c)
 {
     memset(c, 0, sizeof *c);
@@ -255,13 +248,13 @@ static void step_episode(play *pl, play_robot *r, int action)
         r->phase = pl->stop_sending ? PLAY_IDLE : PLAY_READY;
 }
 
-static void on_reply(const lcm_recv_buf_t *rb, const char *channel, void *user)
+/* One reply that arrived at a->arrived_ns (play_rx.h): the round trip ends
+ * there; the robot's next tick counts from now. */
+static void on_reply(play *pl, const play_arrival *a)
 {
-    (void)channel;
-    play *pl = user;
     uint64_t now = play_now_ns();
     sslrl_skill_reply_t rp;
-    if (sslrl_skill_reply_t_decode(rb->data, 0, (int)rb->data_size, &rp) < 0)
+    if (sslrl_skill_reply_t_decode(a->data, 0, (int)a->size, &rp) < 0)
         return;
     sslrl_skill_reply_t_decode_cleanup(&rp);
     play_robot *r = rp.robot_id >= 0 && rp.robot_id < pl->n_robots ? &pl->robots[rp.robot_id] : NULL;
@@ -274,7 +267,7 @@ static void on_reply(const lcm_recv_buf_t *rb, const char *channel, void *user)
     pl->replies++;
     if (rp.status >= 0 && rp.status < SSLRL_DMM_N_STATUS)
         pl->by_status[rp.status]++;
-    double rtt_us = (now - r->sent_ns) / 1e3;
+    double rtt_us = (a->arrived_ns - r->sent_ns) / 1e3;
     samples_add(&pl->rtt, rtt_us);
     if (pl->hooks.on_reply)
         pl->hooks.on_reply(pl, r, &rp, rtt_us);
@@ -307,7 +300,7 @@ static void on_reply(const lcm_recv_buf_t *rb, const char *channel, void *user)
 
 int play_run(play *pl, uint64_t until_ns)
 {
-    int fd = lcm_get_fileno(pl->rx);
+    int fd = play_rx_fileno(pl->rx);
     for (;;) {
         if (play_interrupted)
             return -1;
@@ -348,9 +341,12 @@ int play_run(play *pl, uint64_t until_ns)
             perror("ppoll");
             return -1;
         }
-        if (k > 0)
-            while (lcm_handle_timeout(pl->rx, 0) > 0) {
-            }
+        if (k > 0) {
+            play_arrival a;
+            while (play_rx_pop(pl->rx, &a))
+                on_reply(pl, &a);
+            pl->dropped += play_rx_take_dropped(pl->rx);
+        }
     }
 }
 
@@ -360,6 +356,16 @@ void play_reset_counters(play *pl)
     pl->sent = pl->replies = pl->resent = pl->lost = pl->stray = pl->misses = 0;
     pl->skipped_ticks = pl->refused = pl->episodes_done = 0;
     memset(pl->by_status, 0, sizeof pl->by_status);
+    pl->dropped = 0;
+    if (pl->rx)
+        play_rx_take_dropped(pl->rx); /* those were of an earlier run */
+}
+
+void play_report_dropped(const play *pl)
+{
+    if (pl->dropped)
+        printf("dropped: %lld replies arrived while the receiving queue (%d) was full\n",
+               (long long)pl->dropped, PLAY_RX_CAPACITY);
 }
 
 void play_start_robots(play *pl, int n)
@@ -423,30 +429,27 @@ int play_open(play *pl, const play_config *cfg, int max_robots, const play_hooks
             }
         }
     }
-    pl->rx = lcm_create(cfg->reply_url);
-    pl->tx = strcmp(cfg->request_url, cfg->reply_url) ? lcm_create(cfg->request_url) : pl->rx;
-    if (!pl->rx || !pl->tx) {
-        fprintf(stderr, "%s: cannot start LCM on %s / %s\n", tool, cfg->request_url,
-                cfg->reply_url);
+    sslrl_skill_reply_t none;
+    memset(&none, 0, sizeof none);
+    if (sslrl_skill_reply_t_encoded_size(&none) > PLAY_RX_MAX_MESSAGE) {
+        fprintf(stderr, "%s: a reply does not fit PLAY_RX_MAX_MESSAGE\n", tool);
         return -1;
     }
-    pl->sub = lcm_subscribe(pl->rx, cfg->reply_channel, on_reply, pl);
-    if (!pl->sub) {
-        fprintf(stderr, "%s: cannot subscribe to %s\n", tool, cfg->reply_channel);
+    /* Two instances even on one URL: each lcm_t belongs to one thread. */
+    if (!(pl->rx = play_rx_open(cfg->reply_url, cfg->reply_channel, tool)))
+        return -1;
+    if (!(pl->tx = lcm_create(cfg->request_url))) {
+        fprintf(stderr, "%s: cannot start LCM on %s\n", tool, cfg->request_url);
         return -1;
     }
-    lcm_subscription_set_queue_capacity(pl->sub, 1024);
     return 0;
 }
 
 void play_close(play *pl)
 {
-    if (pl->sub)
-        lcm_unsubscribe(pl->rx, pl->sub);
-    if (pl->tx && pl->tx != pl->rx)
+    play_rx_close(pl->rx);
+    if (pl->tx)
         lcm_destroy(pl->tx);
-    if (pl->rx)
-        lcm_destroy(pl->rx);
     for (int r = 0; r < PLAY_MAX_ROBOTS; r++)
         for (int e = 0; e <= SSLRL_EXPERIMENT_MAX; e++)
             sslrl_world_destroy(pl->robots[r].world[e]);

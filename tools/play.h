@@ -10,6 +10,11 @@
  * recorded in the weights files. A robot sends its next request on the
  * next tick of its period (or at once when the period is 0) after a
  * reply, and again after REPLY_TIMEOUT without one.
+ *
+ * A round trip is from sending the request to the reply's arrival: a
+ * thread of its own receives the replies and stamps each as it arrives
+ * (play_rx.h), and this loop then works through them, so the time it
+ * spends on one reply is not charged to the round trips of the others.
  */
 #ifndef SSLRL_TOOLS_PLAY_H
 #define SSLRL_TOOLS_PLAY_H
@@ -23,6 +28,7 @@
 #include "sslrl/experiment.h"
 #include "sslrl/skill.h"
 #include "sslrl/world.h"
+#include "play_rx.h"
 #include "sslrl_dmm.h"
 
 #define PLAY_MAX_ROBOTS 16
@@ -118,8 +124,8 @@ struct play {
     const play_config *cfg;
     play_hooks hooks;
     play_skill skills[SSLRL_EXPERIMENT_MAX + 1];
-    lcm_t *rx, *tx;
-    lcm_subscription_t *sub;
+    play_rx *rx;               /* the replies, stamped on arrival by its own thread */
+    lcm_t *tx;                 /* the requests, published by the loop's thread */
     play_robot robots[PLAY_MAX_ROBOTS];
     int n_worlds;              /* robots with worlds made */
     int n_robots;              /* robots playing now */
@@ -130,6 +136,7 @@ struct play {
     play_samples rtt, compute; /* microseconds */
     int64_t sent, replies, by_status[SSLRL_DMM_N_STATUS], resent, lost, stray, misses;
     int64_t skipped_ticks, refused, episodes_done;
+    int64_t dropped;           /* replies that found the receiver's queue full */
 };
 
 /* Set by SIGINT / SIGTERM once play_catch_signals() ran. */
@@ -154,11 +161,13 @@ void play_start_robots(play *pl, int n);
  * robot has an episode left. Returns 0, or -1 when interrupted. */
 int play_run(play *pl, uint64_t until_ns);
 
+/* Prints a line about the dropped replies, if there were any. */
+void play_report_dropped(const play *pl);
+
 /* Sorts the samples; then play_quantile gives nearest-rank quantiles. */
 void play_sort(play *pl);
 double play_quantile(const play_samples *s, double q);
 
-uint64_t play_now_ns(void);
 /* Parses "1-6", "1,3,5" ... into out (at most max values in [lo, hi]);
  * returns how many, or -1. */
 int play_parse_list(const char *s, int lo, int hi, int *out, int max);

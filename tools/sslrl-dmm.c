@@ -129,6 +129,7 @@ static void print_latency(play *pl, const options *o, double took)
            play_quantile(&pl->rtt, 0.999), play_quantile(&pl->rtt, 1),
            play_quantile(&pl->compute, 0.5), play_quantile(&pl->compute, 0.99),
            play_quantile(&pl->compute, 1), o->play.deadline_ms, (long long)pl->misses);
+    play_report_dropped(pl);
     if (o->rate <= 0)
         printf("(flat out: each robot asks again as soon as its reply arrives, so the round "
                "trips include queueing at full load; paced figures: sslrl-latency)\n");

@@ -96,6 +96,7 @@ static void print_row(play *pl, const char *label, double seconds)
            play_quantile(c, 0.5), play_quantile(c, 0.99), play_quantile(c, 1.0),
            play_quantile(t, 0.99) - play_quantile(c, 0.99), (long long)pl->misses,
            (long long)(pl->lost + pl->refused));
+    play_report_dropped(pl);
     fflush(stdout);
 }
 
