@@ -1,7 +1,7 @@
-/* The shared episode loop of sslrl-dmm and sslrl-latency (tools/play.h)
- * over real LCM (udpm:// in the private network namespace tests/netns-run
- * makes), against a responder in this process that answers every request
- * at once, as sslrl-echo does.
+/* The shared episode loop of sslrl-dmm and sslrl-latency (tools/play.h):
+ * its queue of arrivals, and the loop over real LCM (udpm:// in the
+ * private network namespace tests/netns-run makes) against the real
+ * sslrl-server on untrained weights (support_server.h).
  *
  * What is checked is the round trip's meaning: the time from sending a
  * request to its reply arriving at the client, without the client's own
@@ -84,64 +84,50 @@ static void test_ring_full_drops(void **st)
     play_ring_free(&q);
 }
 
-/* ---- the responder ---------------------------------------------------------- */
+/* ---- a witness of the replies on the wire --------------------------------------- */
 
-typedef struct responder {
-    lcm_t *rx, *tx;
+/* Counts the replies on the reply channel from a thread and lcm_t of its
+ * own: when it has seen one, the client's socket has it too. */
+typedef struct witness {
+    lcm_t *lcm;
     pthread_t thread;
     atomic_int stop;
-    atomic_llong published; /* replies published so far */
-} responder;
+    atomic_llong seen;
+} witness;
 
-static void answer(const lcm_recv_buf_t *rb, const char *channel, void *user)
+static void count_reply(const lcm_recv_buf_t *rb, const char *channel, void *user)
 {
-    (void)channel;
-    responder *rs = user;
-    sslrl_skill_request_t rq;
-    if (sslrl_skill_request_t_decode(rb->data, 0, (int)rb->data_size, &rq) < 0)
-        return;
-    sslrl_skill_reply_t rp;
-    memset(&rp, 0, sizeof rp);
-    rp.seq = rq.seq;
-    rp.timestamp_us = rq.timestamp_us;
-    rp.robot_id = rq.robot_id;
-    rp.skill = rq.skill;
-    rp.status = ST_OK;
-    sslrl_skill_request_t_decode_cleanup(&rq);
-    assert_int_equal(sslrl_skill_reply_t_publish(rs->tx, SSLRL_DMM_REPLY_CHANNEL, &rp), 0);
-    atomic_fetch_add(&rs->published, 1);
+    (void)rb, (void)channel;
+    witness *w = user;
+    atomic_fetch_add(&w->seen, 1);
 }
 
-static void *responder_main(void *arg)
+static void *witness_main(void *arg)
 {
-    responder *rs = arg;
-    while (!atomic_load(&rs->stop)) {
-        struct pollfd p = {lcm_get_fileno(rs->rx), POLLIN, 0};
+    witness *w = arg;
+    while (!atomic_load(&w->stop)) {
+        struct pollfd p = {lcm_get_fileno(w->lcm), POLLIN, 0};
         if (poll(&p, 1, 20) > 0)
-            lcm_handle_timeout(rs->rx, 0);
+            lcm_handle_timeout(w->lcm, 0);
     }
     return NULL;
 }
 
-static void responder_start(responder *rs, const fixture *f)
+static void witness_start(witness *w, const char *url)
 {
-    memset(rs, 0, sizeof *rs);
-    rs->rx = lcm_create(f->rq_url);
-    rs->tx = lcm_create(f->rp_url);
-    assert_non_null(rs->rx);
-    assert_non_null(rs->tx);
-    lcm_subscription_t *sub = lcm_subscribe(rs->rx, SSLRL_DMM_REQUEST_CHANNEL, answer, rs);
+    memset(w, 0, sizeof *w);
+    assert_non_null(w->lcm = lcm_create(url));
+    lcm_subscription_t *sub = lcm_subscribe(w->lcm, SSLRL_DMM_REPLY_CHANNEL, count_reply, w);
     assert_non_null(sub);
     lcm_subscription_set_queue_capacity(sub, 1024);
-    assert_int_equal(pthread_create(&rs->thread, NULL, responder_main, rs), 0);
+    assert_int_equal(pthread_create(&w->thread, NULL, witness_main, w), 0);
 }
 
-static void responder_stop(responder *rs)
+static void witness_stop(witness *w)
 {
-    atomic_store(&rs->stop, 1);
-    pthread_join(rs->thread, NULL);
-    lcm_destroy(rs->rx);
-    lcm_destroy(rs->tx);
+    atomic_store(&w->stop, 1);
+    pthread_join(w->thread, NULL);
+    lcm_destroy(w->lcm);
 }
 
 /* ---- a client that is slow with every reply ----------------------------------- */
@@ -157,11 +143,11 @@ typedef struct seen {
 } seen;
 
 typedef struct slow_client {
-    responder *rs;
+    witness *w;
     int64_t episodes;
     seen s[MAX_SEEN];
     int n;
-    int unanswered;      /* the responder fell behind (a broken test) */
+    int unanswered;      /* the server fell silent (a broken test) */
 } slow_client;
 
 static int next_episode(play *pl, play_robot *r)
@@ -184,9 +170,9 @@ static void record(play *pl, play_robot *r, const sslrl_skill_reply_t *rp, doubl
     x->handed_ns = play_now_ns();
 }
 
-/* The first reply of a tick waits until the responder has answered every
- * request sent so far; every reply then takes WORK_MS (a sleep: what
- * matters is the order of the times, not what the work is). */
+/* The first reply of a tick waits until the witness has seen the replies
+ * to every request sent so far; every reply then takes WORK_MS (a sleep:
+ * what matters is the order of the times, not what the work is). */
 static int slow_work(play *pl, play_robot *r, const sslrl_skill_reply_t *rp)
 {
     (void)r, (void)rp;
@@ -196,17 +182,17 @@ static int slow_work(play *pl, play_robot *r, const sslrl_skill_reply_t *rp)
     seen *x = &c->s[c->n - 1];
     if (c->n == 1 || c->s[c->n - 2].sent_ns != x->sent_ns) {
         double end = fx_now_s() + 10;
-        while (atomic_load(&c->rs->published) < pl->sent && fx_now_s() < end)
+        while (atomic_load(&c->w->seen) < pl->sent && fx_now_s() < end)
             fx_sleep_ms(0.2);
-        c->unanswered |= atomic_load(&c->rs->published) < pl->sent;
+        c->unanswered |= atomic_load(&c->w->seen) < pl->sent;
     }
     fx_sleep_ms(WORK_MS);
     x->done_ns = play_now_ns();
     return 0;
 }
 
-/* Six robots ask on the same tick and their six replies arrive together;
- * the client then spends WORK_MS on each. Every reply must have been
+/* Six robots ask on the same tick and their six replies arrive close
+ * together; the client then spends WORK_MS on each. Every reply must have been
  * stamped on arrival: before the client finished its work on the reply
  * handed to it just before (a stamp taken when the reply's turn comes
  * would be after it, and would charge the client's work to the round
@@ -217,8 +203,9 @@ static void test_round_trip_excludes_client_work(void **state)
     char path[256];
     fx_weights_path(f, 1, path, sizeof path);
     fx_make_weights(path, 1, 7, SSLRL_FIELD_PAPER);
-    static responder rs;
-    responder_start(&rs, f);
+    fx_start_server(f, NULL);
+    static witness w;
+    witness_start(&w, f->rp_url);
 
     play_config cfg;
     play_config_default(&cfg);
@@ -229,13 +216,13 @@ static void test_round_trip_excludes_client_work(void **state)
     cfg.skills[0] = 1;
     static slow_client c;
     memset(&c, 0, sizeof c);
-    c.rs = &rs;
+    c.w = &w;
     const play_hooks hooks = {.next_episode = next_episode, .on_reply = record,
                               .on_command = slow_work, .user = &c};
     static play pl;
-    const int robots = 6, ticks = 8;
+    const int robots = 6, ticks = 6; /* on an idle machine */
     assert_int_equal(play_open(&pl, &cfg, robots, &hooks, "test_play"), 0);
-    pl.period_ns = 100000000ull; /* 10 Hz: a tick's work (6 x WORK_MS) fits in it */
+    pl.period_ns = 200000000ull; /* 5 Hz: six decisions and 6 x WORK_MS fit in a tick */
     pl.burst = 1;
     play_reset_counters(&pl);
     play_start_robots(&pl, robots);
@@ -243,26 +230,26 @@ static void test_round_trip_excludes_client_work(void **state)
     static play done; /* its counters, after play_close */
     done = pl;
     play_close(&pl);
-    responder_stop(&rs);
+    witness_stop(&w);
     assert_int_equal(rc, 0);
     assert_false(c.unanswered);
 
     /* Every request answered once, nothing lost or dropped on the way. */
-    assert_true(done.sent >= robots * (ticks - 1));
+    assert_true(done.sent >= robots);
     assert_int_equal(done.replies, done.sent);
     assert_int_equal(done.lost, 0);
     assert_int_equal(done.stray, 0);
     assert_int_equal(done.dropped, 0);
     assert_int_equal(c.n, done.replies);
 
-    int ticks_seen = 0, later = 0;
+    int sends = 0, later = 0; /* groups of one send time; the replies after a group's first */
     for (int i = 0, pos = 0; i < c.n; i++) {
         const seen *x = &c.s[i];
         assert_true(x->arrived_ns >= x->sent_ns);
         assert_true(x->arrived_ns <= x->handed_ns);
         assert_true(x->done_ns >= x->handed_ns);
         if (i == 0 || c.s[i - 1].sent_ns != x->sent_ns) {
-            ticks_seen++;
+            sends++;
             pos = 1;
             continue;
         }
@@ -274,10 +261,11 @@ static void test_round_trip_excludes_client_work(void **state)
                      "the client", i, pos, (x->arrived_ns - x->sent_ns) / 1e6,
                      (double)(x->arrived_ns - c.s[i - 1].done_ns) / 1e6);
     }
-    /* The ticks really were bursts of replies that arrived together. */
-    assert_true(ticks_seen >= ticks - 1);
-    assert_int_equal(later, c.n - ticks_seen);
-    assert_true(later >= (robots - 1) * (ticks - 1));
+    /* Not vacuous: the first tick at least (every robot starts on it) was
+     * a burst of replies that came together. The later ones may split
+     * where a slow machine (the sanitizers) takes longer than a period. */
+    assert_int_equal(later, c.n - sends);
+    assert_true(later >= robots - 1);
 }
 
 int main(void)
