@@ -177,7 +177,7 @@ static int slow_work(play *pl, play_robot *r, const sslrl_skill_reply_t *rp)
 {
     (void)r, (void)rp;
     slow_client *c = pl->hooks.user;
-    if (c->n == 0 || c->n > MAX_SEEN)
+    if (c->n == 0)
         return 0;
     seen *x = &c->s[c->n - 1];
     if (c->n == 1 || c->s[c->n - 2].sent_ns != x->sent_ns) {
@@ -192,11 +192,11 @@ static int slow_work(play *pl, play_robot *r, const sslrl_skill_reply_t *rp)
 }
 
 /* Six robots ask on the same tick and their six replies arrive close
- * together; the client then spends WORK_MS on each. Every reply must have been
- * stamped on arrival: before the client finished its work on the reply
- * handed to it just before (a stamp taken when the reply's turn comes
- * would be after it, and would charge the client's work to the round
- * trip). */
+ * together; the client then spends WORK_MS on each. Every reply must have
+ * been stamped on arrival: before the client finished its work on the
+ * reply handed to it just before (a stamp taken when the reply's turn
+ * comes would be after it, and would charge the client's work to the
+ * round trip). */
 static void test_round_trip_excludes_client_work(void **state)
 {
     fixture *f = *state;
