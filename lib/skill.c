@@ -279,15 +279,22 @@ static int mark_unsafe(sslrl_skill *k, const sslrl_state *s, int n_live)
 {
     if (k->p.robot_model != SSLRL_ROBOT_SSL)
         return n_live;
-    const int n_step = (int)lround(k->p.decision_step / k->p.substep);
-    int n_safe = 0;
+    const int n_step = sslrl_world_substeps(k->w);
+    int n_safe = 0, group = -1, first_bad = 0;
     for (int i = 0; i < n_live; i++) {
-        const sslrl_state *nx = &k->next[k->idx[i]];
+        const int a = k->idx[i];
+        const sslrl_state *nx = &k->next[a];
         int bad = sslrl__robot_cannot_stay(&k->p, nx->robot, nx->robot_vel);
         if (!bad && k->e.hold > 1) {
-            double pos[2], vel[2];
-            sslrl__ssl_translation(&k->p, s, &k->cmd[k->idx[i]], n_step, pos, vel);
-            bad = sslrl__robot_cannot_stay(&k->p, pos, vel);
+            /* the first step's translation is the same for the nine turning
+             * rates of one translation (live indices ascend) */
+            if (a / SSLRL_N_OMEGAS != group) {
+                double pos[2], vel[2];
+                group = a / SSLRL_N_OMEGAS;
+                sslrl__ssl_translation(&k->p, s, &k->cmd[a], n_step, pos, vel);
+                first_bad = sslrl__robot_cannot_stay(&k->p, pos, vel);
+            }
+            bad = first_bad;
         }
         k->unsafe[i] = (unsigned char)bad;
         n_safe += !bad;
