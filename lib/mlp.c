@@ -1,5 +1,6 @@
 /* The MLP value function: creation, one-sample forward, training (Adam).
- * The batched forward and the backward pass are in mlp_eigen.cpp. */
+ * The batched forward is in mlp_simd.c (mlp_eigen.cpp for shapes it does
+ * not take), the backward pass in mlp_eigen.cpp. */
 #include "sslrl/mlp.h"
 
 #include <math.h>
@@ -96,15 +97,16 @@ static int mlp_alloc(int n_sizes, const int *sizes, int max_batch, sslrl_mlp **o
     m->offset = alloc_doubles((size_t)sizes[0], 1);
     m->scale = alloc_doubles((size_t)sizes[0], 1);
     m->one = alloc_doubles(2, (size_t)m->max_width);
-    m->xn = alloc_doubles((size_t)sizes[0], (size_t)max_batch);
-    m->hb[0] = alloc_doubles((size_t)m->max_width, (size_t)max_batch);
-    m->hb[1] = alloc_doubles((size_t)m->max_width, (size_t)max_batch);
+    m->xn = alloc_doubles((size_t)sizes[0], SSLRL__MLP_BATCH_PAD(max_batch));
+    m->hb[0] = alloc_doubles((size_t)m->max_width, SSLRL__MLP_BATCH_PAD(max_batch));
+    m->hb[1] = alloc_doubles((size_t)m->max_width, SSLRL__MLP_BATCH_PAD(max_batch));
     if (!m->params || !m->offset || !m->scale || !m->one || !m->xn || !m->hb[0] || !m->hb[1]) {
         sslrl_mlp_destroy(m);
         return SSLRL_ENOMEM;
     }
     for (int i = 0; i < sizes[0]; i++)
         m->scale[i] = 1.0;
+    m->kernel = sslrl__mlp_simd_ok(m) ? sslrl__mlp_best_kernel() : SSLRL__MLP_KERNEL_EIGEN;
     *out = m;
     return SSLRL_OK;
 }
@@ -267,7 +269,9 @@ int sslrl_mlp_forward_batch(sslrl_mlp *m, const double *X, int n, double *y)
 {
     if (!m || !X || !y || n < 1 || n > m->max_batch)
         return SSLRL_EINVAL;
-    return sslrl_mlp_eigen_forward(m, X, n, y);
+    if (m->kernel == SSLRL__MLP_KERNEL_EIGEN || n == 1)
+        return sslrl_mlp_eigen_forward(m, X, n, y);
+    return sslrl__mlp_simd_forward(m, X, n, y, m->kernel);
 }
 
 size_t sslrl_mlp_train_doubles(const sslrl_mlp *m, int n)

@@ -11,23 +11,11 @@
 // onto it, then applies the activation as a separate pass (fused into one
 // expression with the bias add, Eigen falls back to scalar code).
 //
-// Activations. Eigen 3.4 has no vectorised tanh for double (it calls
-// std::tanh per coefficient, ~10 ns each here), and its vectorised exp is
-// too slow to build one on (~4 ns); the hidden-layer tanh is the largest
-// cost after the products. So the activations use their own SIMD kernel:
-//   e^w = 2^k * e^r,  k = round(w / ln 2),  |r| <= ln(2) / 2,
-//   e^r = N(r) / N(-r), N the [5/5] Pade numerator of exp (relative error
-//         < 1e-15 on that range),
-//   tanh(x) = (e^2x - 1) / (e^2x + 1) = (2^k N - D) / (2^k N + D),
-//   sigmoid(z) = 1 / (1 + e^-z) = D / (D + 2^k N),
-// with D = N(-r): one division per value. The absolute error is below 1e-15
-// (tests compare against the libm one-sample forward at 1e-12). No fused
-// multiply-add (and the build has -ffp-contract=off), so SSE2 and AVX2
-// builds give the same activations, and every value goes through the same
-// vector code (a partial last vector is padded): an activation does not
-// depend on its place in the batch. (The products may: Eigen uses another
-// kernel for n = 1, which can change the last bit.) Other architectures
-// use libm.
+// Activations: sslrl__mlp_activate() (lib/mlp_simd.c), the one vectorised
+// tanh / sigmoid of every pass (Eigen 3.4 has no vectorised tanh for
+// double). The batched forward of the lookahead is lib/mlp_simd.c too; the
+// one here serves nets whose shapes that one does not take, and the tests,
+// which check that the two agree bit for bit.
 
 // Eigen 3.4's AVX / AVX-512 code trips -Wunused-variable and
 // -Wmaybe-uninitialized with GCC 12 (builds with -march=native); those are
@@ -39,134 +27,12 @@
 #pragma GCC diagnostic pop
 
 #include <algorithm>
-#include <cmath>
-#include <cstdint>
 #include <cstring>
-
-#if defined(__AVX2__)
-#include <immintrin.h>
-#elif defined(__SSE2__)
-#include <emmintrin.h>
-#endif
 
 #include "mlp_internal.h"
 #include "sslrl/error.h"
 
 namespace {
-
-// ---- activations -----------------------------------------------------------
-
-const double kLog2e = 1.4426950408889634074;
-const double kLn2Hi = 6.93147180369123816490e-01; // ln 2 split in two parts
-const double kLn2Lo = 1.90821492927058770002e-10;
-const double kMagic = 6755399441055744.0;         // 1.5 * 2^52: round to integer
-// [5/5] Pade numerator of exp: 1 + r/2 + r^2/9 + r^3/72 + r^4/1008 + r^5/30240,
-// split into its even part E(r^2) and odd part r * O(r^2).
-const double kE1 = 1.0 / 9.0, kE2 = 1.0 / 1008.0;
-const double kO0 = 0.5, kO1 = 1.0 / 72.0, kO2 = 1.0 / 30240.0;
-
-#if defined(__AVX2__) || defined(__SSE2__)
-#if defined(__AVX2__)
-typedef __m256d V;
-const int kW = 4;
-inline V vset(double a) { return _mm256_set1_pd(a); }
-inline V vload(const double *p) { return _mm256_loadu_pd(p); }
-inline void vstore(double *p, V a) { _mm256_storeu_pd(p, a); }
-inline V vadd(V a, V b) { return _mm256_add_pd(a, b); }
-inline V vsub(V a, V b) { return _mm256_sub_pd(a, b); }
-inline V vmul(V a, V b) { return _mm256_mul_pd(a, b); }
-inline V vdiv(V a, V b) { return _mm256_div_pd(a, b); }
-inline V vmin(V a, V b) { return _mm256_min_pd(a, b); }
-inline V vmax(V a, V b) { return _mm256_max_pd(a, b); }
-// 2^k for y = k + kMagic (k a small integer stored in y's low mantissa bits).
-inline V vpow2(V y)
-{
-    __m256i k = _mm256_sub_epi64(_mm256_castpd_si256(y), _mm256_castpd_si256(vset(kMagic)));
-    return _mm256_castsi256_pd(_mm256_slli_epi64(_mm256_add_epi64(k, _mm256_set1_epi64x(1023)), 52));
-}
-#else
-typedef __m128d V;
-const int kW = 2;
-inline V vset(double a) { return _mm_set1_pd(a); }
-inline V vload(const double *p) { return _mm_loadu_pd(p); }
-inline void vstore(double *p, V a) { _mm_storeu_pd(p, a); }
-inline V vadd(V a, V b) { return _mm_add_pd(a, b); }
-inline V vsub(V a, V b) { return _mm_sub_pd(a, b); }
-inline V vmul(V a, V b) { return _mm_mul_pd(a, b); }
-inline V vdiv(V a, V b) { return _mm_div_pd(a, b); }
-inline V vmin(V a, V b) { return _mm_min_pd(a, b); }
-inline V vmax(V a, V b) { return _mm_max_pd(a, b); }
-inline V vpow2(V y)
-{
-    __m128i k = _mm_sub_epi64(_mm_castpd_si128(y), _mm_castpd_si128(vset(kMagic)));
-    return _mm_castsi128_pd(_mm_slli_epi64(_mm_add_epi64(k, _mm_set1_epi64x(1023)), 52));
-}
-#endif
-
-// e^w = sn / d for w clamped to [-lim, lim]; NaN stays NaN (min / max
-// return their second operand when one is NaN).
-inline void vexp_parts(V w, double lim, V *sn, V *d)
-{
-    w = vmax(vset(-lim), vmin(vset(lim), w));
-    const V y = vadd(vmul(w, vset(kLog2e)), vset(kMagic));
-    const V kd = vsub(y, vset(kMagic));
-    V r = vsub(w, vmul(kd, vset(kLn2Hi)));
-    r = vsub(r, vmul(kd, vset(kLn2Lo)));
-    const V r2 = vmul(r, r);
-    const V e = vadd(vmul(vadd(vmul(r2, vset(kE2)), vset(kE1)), r2), vset(1.0));
-    const V o = vmul(r, vadd(vmul(vadd(vmul(r2, vset(kO2)), vset(kO1)), r2), vset(kO0)));
-    *sn = vmul(vpow2(y), vadd(e, o));
-    *d = vsub(e, o);
-}
-
-// tanh(x): e^2x with 2x in [-40, 40] (tanh is +-1 to double precision
-// beyond |x| = 19.1).
-inline V vtanh(V x)
-{
-    V sn, d;
-    vexp_parts(vadd(x, x), 40.0, &sn, &d);
-    return vdiv(vsub(sn, d), vadd(sn, d));
-}
-
-// sigmoid(z) = 1 / (1 + e^-z), -z in [-708, 708] (2^k stays a normal number).
-inline V vsigmoid(V z)
-{
-    V sn, d;
-    vexp_parts(vsub(vset(0.0), z), 708.0, &sn, &d);
-    return vdiv(d, vadd(d, sn));
-}
-
-template <V (*F)(V)>
-void apply(double *a, size_t n)
-{
-    size_t i = 0;
-    for (; i + kW <= n; i += kW)
-        vstore(a + i, F(vload(a + i)));
-    if (i < n) {
-        double tail[kW] = { 0.0 };
-        std::memcpy(tail, a + i, (n - i) * sizeof *a);
-        vstore(tail, F(vload(tail)));
-        std::memcpy(a + i, tail, (n - i) * sizeof *a);
-    }
-}
-
-void tanh_inplace(double *a, size_t n) { apply<vtanh>(a, n); }
-void sigmoid_inplace(double *a, size_t n) { apply<vsigmoid>(a, n); }
-
-#else // no SIMD kernel for this architecture: libm
-
-void tanh_inplace(double *a, size_t n)
-{
-    for (size_t i = 0; i < n; i++)
-        a[i] = std::tanh(a[i]);
-}
-
-void sigmoid_inplace(double *a, size_t n)
-{
-    for (size_t i = 0; i < n; i++)
-        a[i] = 1.0 / (1.0 + std::exp(-a[i]));
-}
-#endif
 
 // ---- layers ------------------------------------------------------------------
 
@@ -232,10 +98,7 @@ void layer(const sslrl_mlp *m, int l, const double *prev, int n, double *out)
     A.colwise() = bias(m, l);
     add_product(weights(m, l), P, A);
     const size_t count = (size_t)m->sizes[l] * (size_t)n;
-    if (l < m->n_layers - 1)
-        tanh_inplace(out, count);
-    else
-        sigmoid_inplace(out, count);
+    sslrl__mlp_activate(out, count, l == m->n_layers - 1);
 }
 
 } // namespace

@@ -24,6 +24,7 @@ struct sslrl_mlp {
     int sizes[SSLRL_MLP_MAX_LAYERS];
     int max_width;                      /* largest of sizes[] */
     int max_batch;
+    int kernel;                         /* SSLRL__MLP_KERNEL_*, of the batched forward */
     size_t n_params;
     size_t w_off[SSLRL_MLP_MAX_LAYERS]; /* W_l at params + w_off[l], l >= 1 */
     size_t b_off[SSLRL_MLP_MAX_LAYERS]; /* b_l at params + b_off[l], l >= 1 */
@@ -33,8 +34,8 @@ struct sslrl_mlp {
 
     /* forward scratch, allocated at create */
     double *one;   /* 2 * max_width: one-sample ping-pong */
-    double *xn;    /* sizes[0] * max_batch: normalised batch input */
-    double *hb[2]; /* max_width * max_batch each: batch ping-pong */
+    double *xn;    /* sizes[0] * batch_pad: normalised batch input */
+    double *hb[2]; /* max_width * batch_pad each: batch ping-pong */
 
     /* training state, allocated by the first gradient / train call */
     double *train_buf;  /* activations of every layer + 2 delta buffers */
@@ -46,6 +47,28 @@ struct sslrl_mlp {
 };
 /* Every double buffer above is 64-byte aligned (see alloc_doubles() in
  * mlp.c); the shim reads caller memory only element by element. */
+
+/* max_batch rounded up to the SIMD forward's block of samples. */
+#define SSLRL__MLP_BLOCK 8
+#define SSLRL__MLP_BATCH_PAD(n) (((size_t)(n) + SSLRL__MLP_BLOCK - 1) / SSLRL__MLP_BLOCK * SSLRL__MLP_BLOCK)
+
+/* Kernels of the batched forward. EIGEN: the shim below (any shape).
+ * AVX2: lib/mlp_simd.c, samples across SIMD lanes, bit-identical to the
+ * Eigen one on the shapes sslrl__mlp_simd_ok() accepts, for two samples or
+ * more (one sample goes to Eigen). */
+enum { SSLRL__MLP_KERNEL_EIGEN = 0, SSLRL__MLP_KERNEL_AVX2 = 1 };
+
+/* Whether every layer of m has a shape on which the SIMD forward sums as
+ * Eigen does (<= 64 wide, no tiny product). */
+int sslrl__mlp_simd_ok(const sslrl_mlp *m);
+/* The faster kernel on this CPU: AVX2 where it runs, else EIGEN. */
+int sslrl__mlp_best_kernel(void);
+/* The SIMD forward of n (2..max_batch) samples with the given kernel
+ * (AVX2; the caller checks that the CPU has it). Returns SSLRL_OK, or
+ * SSLRL_EINVAL for a kernel this build lacks. */
+int sslrl__mlp_simd_forward(sslrl_mlp *m, const double *X, int n, double *y, int kernel);
+/* tanh (sigmoid != 0: the logistic sigmoid) of n values in place. */
+void sslrl__mlp_activate(double *a, size_t n, int sigmoid);
 
 /* Doubles of train_buf that sslrl_mlp_eigen_gradient() needs for n samples:
  * sum(sizes) * n for the activations plus 2 * max_width * n for the deltas. */

@@ -15,6 +15,7 @@
 #include "sslrl/error.h"
 #include "sslrl/mlp.h"
 #include "sslrl/rng.h"
+#include "mlp_internal.h" /* the forward kernels, compared bit for bit */
 
 static sslrl_mlp *make(int n_sizes, const int *sizes, int max_batch, uint64_t seed)
 {
@@ -253,6 +254,69 @@ static void check_batch_equals_single(int n_sizes, const int *sizes, int max_bat
     }
     free(X);
     free(y);
+    sslrl_mlp_destroy(m);
+}
+
+/* The AVX2 forward (samples across lanes) sums in Eigen's order: the same
+ * bits as the Eigen forward at every batch size from 2 (one sample goes to
+ * Eigen). On a CPU without AVX2 both are Eigen and only the choice of
+ * kernel is checked. */
+static void simd_equals_eigen(int n_sizes, const int *sizes, uint64_t seed)
+{
+    const int max_batch = 203;
+    sslrl_mlp *m = make(n_sizes, sizes, max_batch, seed);
+    assert_true(sslrl__mlp_simd_ok(m));
+    assert_int_equal(m->kernel, sslrl__mlp_best_kernel()); /* what forward_batch runs */
+    set_norm(m);
+    randomise_biases(m, seed + 1);
+    double *X = random_data(max_batch, sizes[0], -3.0, 3.0, seed + 2);
+    double ref[203], got[203];
+    const int ns[] = {2, 3, 7, 8, 9, 17, 64, max_batch};
+    for (size_t t = 0; t < sizeof ns / sizeof ns[0]; t++) {
+        assert_int_equal(sslrl_mlp_eigen_forward(m, X, ns[t], ref), SSLRL_OK);
+        memset(got, 0, sizeof got);
+        assert_int_equal(sslrl_mlp_forward_batch(m, X, ns[t], got), SSLRL_OK);
+        if (m->kernel == SSLRL__MLP_KERNEL_AVX2) /* else both were Eigen */
+            for (int i = 0; i < ns[t]; i++)
+                if (memcmp(&got[i], &ref[i], sizeof ref[i]) != 0)
+                    fail_msg("AVX2 forward, net of %d layers (%d inputs), n = %d: sample %d is "
+                             "%a, Eigen %a", n_sizes, sizes[0], ns[t], i, got[i], ref[i]);
+    }
+    free(X);
+    sslrl_mlp_destroy(m);
+}
+
+static void test_simd_equals_eigen(void **state)
+{
+    (void)state;
+#if defined(__AVX__)
+    skip(); /* an -mavx build's Eigen sums in other orders: it keeps the Eigen forward */
+#endif
+    /* the experiments' nets (5, 7, 9 and 10 inputs), odd widths, a deep
+     * one, and the widest the SIMD forward takes */
+    const int s5[] = {5, 32, 32, 1}, s7[] = {7, 32, 32, 1}, s9[] = {9, 32, 32, 1},
+              s10[] = {10, 32, 32, 1}, odd[] = {3, 17, 21, 1}, deep[] = {6, 24, 33, 20, 1},
+              wide[] = {11, 64, 64, 1}, one[] = {19, 1};
+    simd_equals_eigen(4, s5, 11);
+    simd_equals_eigen(4, s7, 12);
+    simd_equals_eigen(4, s9, 13);
+    simd_equals_eigen(4, s10, 14);
+    simd_equals_eigen(4, odd, 15);
+    simd_equals_eigen(5, deep, 16);
+    simd_equals_eigen(4, wide, 17);
+    simd_equals_eigen(2, one, 18);
+    /* shapes where Eigen sums otherwise keep the Eigen forward */
+    const int tiny[] = {3, 8, 6, 1}, wider[] = {5, 65, 1}, split[] = {9, 30, 1};
+    sslrl_mlp *m = make(4, tiny, 4, 1);
+    assert_int_equal(m->kernel, SSLRL__MLP_KERNEL_EIGEN);
+    sslrl_mlp_destroy(m);
+    m = make(3, split, 4, 1);
+    assert_int_equal(m->kernel, SSLRL__MLP_KERNEL_EIGEN);
+    sslrl_mlp_destroy(m);
+    m = make(3, wider, 4, 1);
+    assert_int_equal(m->kernel, SSLRL__MLP_KERNEL_EIGEN);
+    assert_int_equal(sslrl__mlp_simd_forward(m, (const double[5]){0}, 1, (double[1]){0}, 99),
+                     SSLRL_EINVAL);
     sslrl_mlp_destroy(m);
 }
 
@@ -750,6 +814,7 @@ int main(void)
         cmocka_unit_test(test_normalisation_invalid),
         cmocka_unit_test(test_forward_by_hand),
         cmocka_unit_test(test_batch_equals_single),
+        cmocka_unit_test(test_simd_equals_eigen),
         cmocka_unit_test(test_forward_nan_propagates),
         cmocka_unit_test(test_forward_invalid),
         cmocka_unit_test(test_caller_alignment),
