@@ -171,31 +171,63 @@ void sslrl_experiment_target(const sslrl_experiment *e, const sslrl_world_params
     target[1] = b[1] + (gx - b[0]) * tan(mid);
 }
 
-void sslrl_experiment_state_vars(const sslrl_experiment *e, const sslrl_world_params *p,
-                                 const sslrl_state *s, double *x)
+static int aim_is_for(const sslrl__aim *aim, const sslrl_state *s)
 {
-    double t[2];
-    sslrl_experiment_target(e, p, s, t);
-    const double *b = s->ball, *r = s->robot;
-    double bt = atan2(t[1] - b[1], t[0] - b[0]);
+    return aim->set && memcmp(aim->ball, s->ball, sizeof aim->ball) == 0 &&
+           memcmp(aim->keeper, s->keeper, sizeof aim->keeper) == 0;
+}
+
+/* The aim of s: its target and the ball-target direction, which depend on
+ * the ball's and the keeper's places only. A cached aim is reused while
+ * those are the same bits; a new one replaces the older of the two. */
+static const sslrl__aim *aim_of(const sslrl_experiment *e, const sslrl_world_params *p,
+                                const sslrl_state *s, sslrl__aim_cache *cache)
+{
+    for (int i = 0; i < 2; i++)
+        if (aim_is_for(&cache->slot[i], s))
+            return &cache->slot[i];
+    sslrl__aim *aim = &cache->slot[cache->next];
+    cache->next ^= 1;
+    memcpy(aim->ball, s->ball, sizeof aim->ball);
+    memcpy(aim->keeper, s->keeper, sizeof aim->keeper);
+    sslrl_experiment_target(e, p, s, aim->t);
+    aim->bt = atan2(aim->t[1] - s->ball[1], aim->t[0] - s->ball[0]);
+    aim->c = cos(aim->bt);
+    aim->sn = sin(aim->bt);
+    aim->set = 1;
+    return aim;
+}
+
+static void state_vars(const sslrl_experiment *e, const sslrl_state *s, const sslrl__aim *aim,
+                       double *x)
+{
+    const double *b = s->ball, *r = s->robot, bt = aim->bt;
     double dx = b[0] - r[0], dy = b[1] - r[1];
     x[0] = sqrt(dx * dx + dy * dy);
     x[1] = sslrl_wrap_angle(r[2] - bt);
     x[2] = sslrl_wrap_angle(atan2(dy, dx) - bt);
     if (!e->moving_ball)
         return;
-    double c = cos(bt), sn = sin(bt);
+    const double c = aim->c, sn = aim->sn;
     x[3] = b[2] * c + b[3] * sn;
     x[4] = -b[2] * sn + b[3] * c;
     x[5] = s->robot_vel[0] * c + s->robot_vel[1] * sn;
     x[6] = -s->robot_vel[0] * sn + s->robot_vel[1] * c;
 }
 
-void sslrl_experiment_features(const sslrl_experiment *e, const sslrl_world_params *p,
-                               const sslrl_state *s, double *x)
+void sslrl_experiment_state_vars(const sslrl_experiment *e, const sslrl_world_params *p,
+                                 const sslrl_state *s, double *x)
 {
+    sslrl__aim_cache cache = {0};
+    state_vars(e, s, aim_of(e, p, s, &cache), x);
+}
+
+void sslrl__experiment_features(const sslrl_experiment *e, const sslrl_world_params *p,
+                                const sslrl_state *s, sslrl__aim_cache *cache, double *x)
+{
+    const sslrl__aim *aim = aim_of(e, p, s, cache);
     double v[SSLRL_MAX_VARS];
-    sslrl_experiment_state_vars(e, p, s, v);
+    state_vars(e, s, aim, v);
     /* The robot's place relative to the ball in the ball-target frame
      * (-D cos beta, -D sin beta): the kick spot is a point there. */
     x[0] = -v[0] * cos(v[2]);
@@ -210,9 +242,7 @@ void sslrl_experiment_features(const sslrl_experiment *e, const sslrl_world_para
     }
     /* The robot's velocity first, so that a stationary-ball net's inputs
      * are the first inputs of the moving-ball experiment's (warm starts). */
-    double t[2];
-    sslrl_experiment_target(e, p, s, t);
-    double bt = atan2(t[1] - s->ball[1], t[0] - s->ball[0]), c = cos(bt), sn = sin(bt);
+    const double c = aim->c, sn = aim->sn;
     x[5] = s->robot_vel[0] * c + s->robot_vel[1] * sn;
     x[6] = -s->robot_vel[0] * sn + s->robot_vel[1] * c;
     x[7] = s->robot_vel[2];
@@ -220,6 +250,13 @@ void sslrl_experiment_features(const sslrl_experiment *e, const sslrl_world_para
         x[8] = v[3];
         x[9] = v[4];
     }
+}
+
+void sslrl_experiment_features(const sslrl_experiment *e, const sslrl_world_params *p,
+                               const sslrl_state *s, double *x)
+{
+    sslrl__aim_cache cache = {0};
+    sslrl__experiment_features(e, p, s, &cache, x);
 }
 
 int sslrl__experiment_step(const sslrl_experiment *e, sslrl_world *w, int a, int *n_first,

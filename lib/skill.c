@@ -26,10 +26,16 @@ struct sslrl_skill {
     int cand[SSLRL_MAX_ACTIONS];
     double cand_score[SSLRL_MAX_ACTIONS];
     double ball_xy[2 * SSLRL_MAX_SUBSTEPS];
-    double robot_xy[2 * SSLRL_MAX_SUBSTEPS];
+    double robot_xy[2 * (SSLRL_MAX_SUBSTEPS + 1)];  /* the path of one translation */
+    double robot_vxy[2 * (SSLRL_MAX_SUBSTEPS + 1)]; /* and its velocities */
+    /* SSL: each translation's place and velocity after its first step
+     * (pos x, y, vel x, y), from its path; first_ok[g] when known */
+    double first_pv[SSLRL_MAX_ACTIONS / SSLRL_N_OMEGAS][4];
+    unsigned char first_ok[SSLRL_MAX_ACTIONS / SSLRL_N_OMEGAS];
     int turn_n;                      /* SSL: substeps of the cached turning, */
     double turn_h[SSLRL_N_OMEGAS];   /* heading and turning rate after them */
     double turn_w[SSLRL_N_OMEGAS];   /* at each of the nine rates */
+    sslrl__aim_cache aim;            /* of the next states' features */
 };
 
 int sslrl_skill_create(const sslrl_experiment *e, const sslrl_world_params *p, const sslrl_mlp *m,
@@ -82,13 +88,30 @@ const sslrl_experiment *sslrl_skill_experiment(const sslrl_skill *k) { return &k
 const sslrl_state *sslrl_skill_next_states(const sslrl_skill *k) { return k->next; }
 const double *sslrl_skill_q(const sslrl_skill *k) { return k->q; }
 
-/* Could the robot's path under translation command c from s come within
- * touching distance of the ghost ball at any substep run? */
-static int may_touch(sslrl_skill *k, const sslrl_state *s, const sslrl_command *c, int n_run)
+/* The path of translation command c from s over n substeps into
+ * robot_xy / robot_vxy (n + 1 places and velocities); for the SSL robot
+ * also the translation's place and velocity after its first step. */
+static void path(sslrl_skill *k, const sslrl_state *s, int first, int n)
+{
+    const int n_first = sslrl_world_substeps(k->w), g = first / SSLRL_N_OMEGAS;
+    const int ssl = k->p.robot_model == SSLRL_ROBOT_SSL;
+    const int len = ssl && n_first > n ? n_first : n;
+    sslrl__robot_path(&k->p, s, &k->cmd[first], len, k->robot_xy, k->robot_vxy);
+    if (ssl) {
+        k->first_pv[g][0] = k->robot_xy[2 * n_first];
+        k->first_pv[g][1] = k->robot_xy[2 * n_first + 1];
+        k->first_pv[g][2] = k->robot_vxy[2 * n_first];
+        k->first_pv[g][3] = k->robot_vxy[2 * n_first + 1];
+        k->first_ok[g] = 1;
+    }
+}
+
+/* Could the robot on the path come within touching distance of the ghost
+ * ball at any of the n_run substeps? */
+static int may_touch(const sslrl_skill *k, int n_run)
 {
     double td = sslrl__touch_distance(&k->p);
     double td2 = td * td;
-    sslrl__robot_path(&k->p, s, c, n_run, k->robot_xy);
     for (int i = 0; i < n_run; i++) {
         double dx = k->ball_xy[2 * i] - k->robot_xy[2 * i];
         double dy = k->ball_xy[2 * i + 1] - k->robot_xy[2 * i + 1];
@@ -100,9 +123,11 @@ static int may_touch(sslrl_skill *k, const sslrl_state *s, const sslrl_command *
 
 /* Fills next[a] for the nine actions first..first+8 that share one
  * translation, from one physical state `base` reached after n substeps.
- * The SSL robot's pose comes from its translation, once, and the turning
- * of each rate, once per decision (k->turn_*). */
-static void fan_out(sslrl_skill *k, const sslrl_state *s, const sslrl_state *base, int first, int n)
+ * The SSL robot's pose comes from its translation, once (from the path when
+ * it has n + 1 places: n_path), and the turning of each rate, once per
+ * decision (k->turn_*). */
+static void fan_out(sslrl_skill *k, const sslrl_state *s, const sslrl_state *base, int first, int n,
+                    int n_path)
 {
     if (k->p.robot_model != SSLRL_ROBOT_SSL) {
         for (int j = 0; j < SSLRL_N_OMEGAS; j++) {
@@ -112,7 +137,14 @@ static void fan_out(sslrl_skill *k, const sslrl_state *s, const sslrl_state *bas
         return;
     }
     double pos[2], vel[2];
-    sslrl__ssl_translation(&k->p, s, &k->cmd[first], n, pos, vel);
+    if (n <= n_path) {
+        pos[0] = k->robot_xy[2 * n];
+        pos[1] = k->robot_xy[2 * n + 1];
+        vel[0] = k->robot_vxy[2 * n];
+        vel[1] = k->robot_vxy[2 * n + 1];
+    } else {
+        sslrl__ssl_translation(&k->p, s, &k->cmd[first], n, pos, vel);
+    }
     for (int j = 0; j < SSLRL_N_OMEGAS; j++) {
         sslrl_state *nx = &k->next[first + j];
         *nx = *base;
@@ -144,15 +176,16 @@ static void rollout(sslrl_skill *k, const sslrl_state *s, int a)
  * model's body keeps the step's first heading). Returns the rollouts run. */
 static int translation(sslrl_skill *k, const sslrl_state *s, int first, const sslrl_state *ghost, int n_run)
 {
-    if (!may_touch(k, s, &k->cmd[first], n_run)) {
-        fan_out(k, s, ghost, first, n_run);
+    path(k, s, first, n_run);
+    if (!may_touch(k, n_run)) {
+        fan_out(k, s, ghost, first, n_run, n_run);
         return 0;
     }
     sslrl_state rep;
     sslrl_world_set_state(k->w, s);
     sslrl_world_step(k->w, &k->cmd[first]);
     sslrl_world_get_state(k->w, &rep);
-    fan_out(k, s, &rep, first, sslrl__world_last_substeps(k->w));
+    fan_out(k, s, &rep, first, sslrl__world_last_substeps(k->w), n_run);
     return 1;
 }
 
@@ -280,19 +313,34 @@ static int mark_unsafe(sslrl_skill *k, const sslrl_state *s, int n_live)
     if (k->p.robot_model != SSLRL_ROBOT_SSL)
         return n_live;
     const int n_step = sslrl_world_substeps(k->w);
-    int n_safe = 0, group = -1, first_bad = 0;
+    int n_safe = 0, group = -1, first_bad = 0, last_bad = 0, have_last = 0;
+    double last[4]; /* the robot place and velocity last_bad is for */
     for (int i = 0; i < n_live; i++) {
         const int a = k->idx[i];
         const sslrl_state *nx = &k->next[a];
-        int bad = sslrl__robot_cannot_stay(&k->p, nx->robot, nx->robot_vel);
+        const double here[4] = {nx->robot[0], nx->robot[1], nx->robot_vel[0], nx->robot_vel[1]};
+        int bad;
+        /* the nine turning rates of one translation mostly share them */
+        if (have_last && memcmp(last, here, sizeof last) == 0) {
+            bad = last_bad;
+        } else {
+            bad = last_bad = sslrl__robot_cannot_stay(&k->p, here, here + 2);
+            memcpy(last, here, sizeof last);
+            have_last = 1;
+        }
         if (!bad && k->e.hold > 1) {
             /* the first step's translation is the same for the nine turning
              * rates of one translation (live indices ascend) */
-            if (a / SSLRL_N_OMEGAS != group) {
-                double pos[2], vel[2];
-                group = a / SSLRL_N_OMEGAS;
-                sslrl__ssl_translation(&k->p, s, &k->cmd[a], n_step, pos, vel);
-                first_bad = sslrl__robot_cannot_stay(&k->p, pos, vel);
+            const int g = a / SSLRL_N_OMEGAS;
+            if (g != group) {
+                group = g;
+                if (!k->first_ok[g]) {
+                    double pv[4];
+                    sslrl__ssl_translation(&k->p, s, &k->cmd[a], n_step, pv, pv + 2);
+                    first_bad = sslrl__robot_cannot_stay(&k->p, pv, pv + 2);
+                } else {
+                    first_bad = sslrl__robot_cannot_stay(&k->p, k->first_pv[g], k->first_pv[g] + 2);
+                }
             }
             bad = first_bad;
         }
@@ -313,6 +361,7 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
 
     /* 0. The SSL robot's turning at each rate over a whole step. */
     k->turn_n = -1;
+    memset(k->first_ok, 0, sizeof k->first_ok);
     if (k->p.robot_model == SSLRL_ROBOT_SSL) {
         k->turn_n = sslrl__world_step_substeps(k->w);
         for (int j = 0; j < SSLRL_N_OMEGAS; j++)
@@ -350,7 +399,7 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
         if (nx->outcome != SSLRL_OUTCOME_NONE) {
             k->q[a] = sslrl_experiment_cost((sslrl_outcome)nx->outcome);
         } else {
-            sslrl_experiment_features(e, &k->p, nx, &k->X[n_live * nf]);
+            sslrl__experiment_features(e, &k->p, nx, &k->aim, &k->X[n_live * nf]);
             k->idx[n_live++] = a;
         }
     }

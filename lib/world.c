@@ -606,25 +606,35 @@ void sslrl_world_robot_motion(const sslrl_world_params *p, const sslrl_state *s,
 }
 
 void sslrl__robot_path(const sslrl_world_params *p, const sslrl_state *s, const sslrl_command *c,
-                       int n, double *xy)
+                       int n, double *xy, double *vxy)
 {
     double vdes[3];
     sslrl__command_velocity(s->robot[2], c, vdes);
     if (p->robot_model != SSLRL_ROBOT_SSL) {
-        for (int i = 0; i < n; i++) {
+        for (int i = 0; i <= n; i++) {
             double pose[3];
             sslrl_world_robot_pose(s->robot, c, i * p->substep, pose);
             xy[2 * i] = pose[0];
             xy[2 * i + 1] = pose[1];
+            if (vxy) {
+                vxy[2 * i] = vdes[0];
+                vxy[2 * i + 1] = vdes[1];
+            }
         }
         return;
     }
-    double ps[3] = {s->robot[0], s->robot[1], s->robot[2]};
-    double vs[3] = {s->robot_vel[0], s->robot_vel[1], s->robot_vel[2]};
-    for (int i = 0; i < n; i++) {
-        xy[2 * i] = ps[0];
-        xy[2 * i + 1] = ps[1];
-        ssl_robot_substep(p, vdes, ps, vs);
+    /* the translation alone: the place does not depend on the turning */
+    double pos[2] = {s->robot[0], s->robot[1]}, vel[2] = {s->robot_vel[0], s->robot_vel[1]};
+    for (int i = 0;; i++) {
+        xy[2 * i] = pos[0];
+        xy[2 * i + 1] = pos[1];
+        if (vxy) {
+            vxy[2 * i] = vel[0];
+            vxy[2 * i + 1] = vel[1];
+        }
+        if (i == n)
+            break;
+        ssl_translate(p, vdes, pos, vel);
     }
 }
 

@@ -32,9 +32,13 @@ void sslrl__ssl_translation(const sslrl_world_params *p, const sslrl_state *s, c
 void sslrl__ssl_turning(const sslrl_world_params *p, const sslrl_state *s, double omega, int n,
                         double *h, double *w);
 /* The agent's centre at the start of each of n substeps of c begun in s
- * (2 n doubles): where every rollout puts it for that substep's contacts. */
+ * and after the last (2 (n + 1) doubles): where every rollout puts it for
+ * that substep's contacts, and where sslrl__ssl_translation() puts it
+ * after i substeps. vxy (NULL for none) gets its velocity at the same
+ * instants, as sslrl__ssl_translation() does (the commanded velocity for
+ * the paper model). */
 void sslrl__robot_path(const sslrl_world_params *p, const sslrl_state *s, const sslrl_command *c,
-                       int n, double *xy);
+                       int n, double *xy, double *vxy);
 /* Centre distance below which the agent may touch the ball (contact
  * distance plus a safety margin). */
 double sslrl__touch_distance(const sslrl_world_params *p);
@@ -62,5 +66,24 @@ struct sslrl_experiment;
  * decision step ran and whether a kick was then followed to its outcome. */
 int sslrl__experiment_step(const struct sslrl_experiment *e, sslrl_world *w, int a, int *n_first,
                            int *followed);
+
+/* A state's aim (its target and the ball-target direction bt), computed
+ * for the ball's and keeper's places it holds; set = 0 for none yet. */
+typedef struct sslrl__aim {
+    double ball[2], keeper[2];
+    double t[2], bt, c, sn; /* c, sn: cos and sin of bt */
+    int set;
+} sslrl__aim;
+/* The last two aims (the lookahead's next states mostly share the ghost
+ * ball's, the rest those of their translation's rollout); zeroed: empty. */
+typedef struct sslrl__aim_cache {
+    sslrl__aim slot[2];
+    int next; /* the slot to fill next */
+} sslrl__aim_cache;
+
+/* sslrl_experiment_features() with the aim taken from *cache when the ball
+ * and keeper are where one of its aims was computed: the same values. */
+void sslrl__experiment_features(const struct sslrl_experiment *e, const sslrl_world_params *p,
+                                const sslrl_state *s, sslrl__aim_cache *cache, double *x);
 
 #endif
