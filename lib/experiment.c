@@ -181,7 +181,7 @@ static int aim_is_for(const sslrl__aim *aim, const sslrl_state *s)
  * the ball's and the keeper's places only. A cached aim is reused while
  * those are the same bits; a new one replaces the older of the two. */
 static const sslrl__aim *aim_of(const sslrl_experiment *e, const sslrl_world_params *p,
-                                const sslrl_state *s, sslrl__aim_cache *cache)
+                                const sslrl_state *s, sslrl__features_cache *cache)
 {
     for (int i = 0; i < 2; i++)
         if (aim_is_for(&cache->slot[i], s))
@@ -198,17 +198,67 @@ static const sslrl__aim *aim_of(const sslrl_experiment *e, const sslrl_world_par
     return aim;
 }
 
-static void state_vars(const sslrl_experiment *e, const sslrl_state *s, const sslrl__aim *aim,
-                       double *x)
+/* The memo entry for key k (n doubles, compared bit for bit), or NULL
+ * after making *m that entry (its values for the caller to fill). */
+static const double *memo_get(sslrl__memo *m, const double *k, size_t n)
 {
-    const double *b = s->ball, *r = s->robot, bt = aim->bt;
+    if (m->set && memcmp(m->key, k, n * sizeof *k) == 0)
+        return m->val;
+    memcpy(m->key, k, n * sizeof *k);
+    m->set = 1;
+    return NULL;
+}
+
+/* The robot's place against the ball: D, beta and cos, sin beta. */
+static const double *place_of(const sslrl_state *s, const sslrl__aim *aim, sslrl__memo *m)
+{
+    const double *b = s->ball, *r = s->robot;
     double dx = b[0] - r[0], dy = b[1] - r[1];
-    x[0] = sqrt(dx * dx + dy * dy);
-    x[1] = sslrl_wrap_angle(r[2] - bt);
-    x[2] = sslrl_wrap_angle(atan2(dy, dx) - bt);
+    const double key[3] = {dx, dy, aim->bt};
+    const double *v = m ? memo_get(m, key, 3) : NULL;
+    if (v)
+        return v;
+    double *out = m->val;
+    out[0] = sqrt(dx * dx + dy * dy);
+    out[1] = sslrl_wrap_angle(atan2(dy, dx) - aim->bt);
+    out[2] = cos(out[1]);
+    out[3] = sin(out[1]);
+    return out;
+}
+
+/* The robot's heading against the aim: alpha and cos, sin alpha. */
+static const double *heading_of(const sslrl_state *s, const sslrl__aim *aim, sslrl__memo *m)
+{
+    const double key[2] = {s->robot[2], aim->bt};
+    const double *v = memo_get(m, key, 2);
+    if (v)
+        return v;
+    double *out = m->val;
+    out[0] = sslrl_wrap_angle(s->robot[2] - aim->bt);
+    out[1] = cos(out[0]);
+    out[2] = sin(out[0]);
+    return out;
+}
+
+/* The heading memo slot for a heading: the lookahead's next states take
+ * the nine turning rates' headings over and over. */
+static sslrl__memo *heading_slot(sslrl__features_cache *cache, double heading)
+{
+    uint64_t bits;
+    memcpy(&bits, &heading, sizeof bits);
+    return &cache->heading[(bits * 0x9E3779B97F4A7C15ull) >> (64 - SSLRL__HEADING_MEMO_BITS)];
+}
+
+/* D, alpha, beta, and the velocities of a moving ball's experiment. */
+static void state_vars(const sslrl_experiment *e, const sslrl_state *s, const sslrl__aim *aim,
+                       const double *place, const double *heading, double *x)
+{
+    x[0] = place[0];
+    x[1] = heading[0];
+    x[2] = place[1];
     if (!e->moving_ball)
         return;
-    const double c = aim->c, sn = aim->sn;
+    const double *b = s->ball, c = aim->c, sn = aim->sn;
     x[3] = b[2] * c + b[3] * sn;
     x[4] = -b[2] * sn + b[3] * c;
     x[5] = s->robot_vel[0] * c + s->robot_vel[1] * sn;
@@ -218,22 +268,26 @@ static void state_vars(const sslrl_experiment *e, const sslrl_state *s, const ss
 void sslrl_experiment_state_vars(const sslrl_experiment *e, const sslrl_world_params *p,
                                  const sslrl_state *s, double *x)
 {
-    sslrl__aim_cache cache = {0};
-    state_vars(e, s, aim_of(e, p, s, &cache), x);
+    sslrl__features_cache cache;
+    memset(&cache, 0, sizeof cache);
+    const sslrl__aim *aim = aim_of(e, p, s, &cache);
+    state_vars(e, s, aim, place_of(s, aim, &cache.place), heading_of(s, aim, cache.heading), x);
 }
 
 void sslrl__experiment_features(const sslrl_experiment *e, const sslrl_world_params *p,
-                                const sslrl_state *s, sslrl__aim_cache *cache, double *x)
+                                const sslrl_state *s, sslrl__features_cache *cache, double *x)
 {
     const sslrl__aim *aim = aim_of(e, p, s, cache);
+    const double *place = place_of(s, aim, &cache->place);
+    const double *heading = heading_of(s, aim, heading_slot(cache, s->robot[2]));
     double v[SSLRL_MAX_VARS];
-    state_vars(e, s, aim, v);
+    state_vars(e, s, aim, place, heading, v);
     /* The robot's place relative to the ball in the ball-target frame
      * (-D cos beta, -D sin beta): the kick spot is a point there. */
-    x[0] = -v[0] * cos(v[2]);
-    x[1] = -v[0] * sin(v[2]);
-    x[2] = cos(v[1]);
-    x[3] = sin(v[1]);
+    x[0] = -v[0] * place[2];
+    x[1] = -v[0] * place[3];
+    x[2] = heading[1];
+    x[3] = heading[2];
     x[4] = v[0];
     if (!e->velocity_inputs) {
         for (int i = 3; i < e->n_vars; i++)
@@ -255,7 +309,8 @@ void sslrl__experiment_features(const sslrl_experiment *e, const sslrl_world_par
 void sslrl_experiment_features(const sslrl_experiment *e, const sslrl_world_params *p,
                                const sslrl_state *s, double *x)
 {
-    sslrl__aim_cache cache = {0};
+    sslrl__features_cache cache;
+    memset(&cache, 0, sizeof cache);
     sslrl__experiment_features(e, p, s, &cache, x);
 }
 

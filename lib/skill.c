@@ -35,7 +35,7 @@ struct sslrl_skill {
     int turn_n;                      /* SSL: substeps of the cached turning, */
     double turn_h[SSLRL_N_OMEGAS];   /* heading and turning rate after them */
     double turn_w[SSLRL_N_OMEGAS];   /* at each of the nine rates */
-    sslrl__aim_cache aim;            /* of the next states' features */
+    sslrl__features_cache fc;        /* what the next states' features share */
 };
 
 int sslrl_skill_create(const sslrl_experiment *e, const sslrl_world_params *p, const sslrl_mlp *m,
@@ -399,7 +399,7 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
         if (nx->outcome != SSLRL_OUTCOME_NONE) {
             k->q[a] = sslrl_experiment_cost((sslrl_outcome)nx->outcome);
         } else {
-            sslrl__experiment_features(e, &k->p, nx, &k->aim, &k->X[n_live * nf]);
+            sslrl__experiment_features(e, &k->p, nx, &k->fc, &k->X[n_live * nf]);
             k->idx[n_live++] = a;
         }
     }

@@ -74,16 +74,30 @@ typedef struct sslrl__aim {
     double t[2], bt, c, sn; /* c, sn: cos and sin of bt */
     int set;
 } sslrl__aim;
-/* The last two aims (the lookahead's next states mostly share the ghost
- * ball's, the rest those of their translation's rollout); zeroed: empty. */
-typedef struct sslrl__aim_cache {
-    sslrl__aim slot[2];
-    int next; /* the slot to fill next */
-} sslrl__aim_cache;
+/* A memo of one computation, keyed by up to 3 doubles (bit for bit). */
+typedef struct sslrl__memo {
+    double key[3];
+    double val[4];
+    int set;
+} sslrl__memo;
+#define SSLRL__HEADING_MEMO_BITS 4
 
-/* sslrl_experiment_features() with the aim taken from *cache when the ball
- * and keeper are where one of its aims was computed: the same values. */
+/* What the features of the lookahead's next states share, so that each is
+ * computed once: the last two aims (most next states share the ghost
+ * ball's, the rest their translation's rollout's); the robot's place
+ * against the ball (the nine turning rates of one translation share it);
+ * its heading against the aim (the nine rates' headings come back in
+ * every translation). Zeroed: empty. */
+typedef struct sslrl__features_cache {
+    sslrl__aim slot[2];
+    int next; /* the aim slot to fill next */
+    sslrl__memo place;
+    sslrl__memo heading[1 << SSLRL__HEADING_MEMO_BITS];
+} sslrl__features_cache;
+
+/* sslrl_experiment_features() with what it shares with earlier states
+ * taken from *cache: the same values. */
 void sslrl__experiment_features(const struct sslrl_experiment *e, const sslrl_world_params *p,
-                                const sslrl_state *s, sslrl__aim_cache *cache, double *x);
+                                const sslrl_state *s, sslrl__features_cache *cache, double *x);
 
 #endif

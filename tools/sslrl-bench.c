@@ -57,12 +57,20 @@ int main(int argc, char **argv)
                                              {"field", required_argument, 0, 'f'},
                                              {"robot", required_argument, 0, 'r'},
                                              {"experiment", required_argument, 0, 'e'},
+                                             {"regime", required_argument, 0, 'g'},
                                              {"help", no_argument, 0, 'h'},
                                              {0, 0, 0, 0}};
     int c;
     long only = 0;
-    while ((c = getopt_long(argc, argv, "n:w:f:r:e:h", longopts, NULL)) != -1) {
-        if (c == 'e') {
+    const char *only_regime = NULL;
+    while ((c = getopt_long(argc, argv, "n:w:f:r:e:g:h", longopts, NULL)) != -1) {
+        if (c == 'g') {
+            only_regime = optarg;
+            if (strcmp(optarg, "far") && strcmp(optarg, "near") && strcmp(optarg, "touch")) {
+                fprintf(stderr, "sslrl-bench: --regime is far, near or touch\n");
+                return 2;
+            }
+        } else if (c == 'e') {
             if (tool_int("--experiment", optarg, 1, 6, &only))
                 return 2;
         } else if (c == 'f') {
@@ -77,6 +85,7 @@ int main(int argc, char **argv)
         } else {
             fprintf(c == 'h' ? stdout : stderr,
                     "usage: sslrl-bench [-n DECISIONS] [-w WEIGHTS_DIR] [--field F] [--robot paper|ssl] [-e EXP]\n"
+                    "                   [--regime far|near|touch]\n"
                     "Times sslrl_skill_decide on one thread, per experiment and per regime:\n"
                     "  far:   robot 0.3-2.0 m from the ball (no action can reach it)\n"
                     "  near:  robot 0.12-0.25 m from the ball (some actions reach it)\n"
@@ -127,6 +136,8 @@ int main(int argc, char **argv)
         }
         const sslrl_world_params *kp = sslrl_world_params_of(sslrl_skill_world(k));
         for (int g = 0; g < 3; g++) {
+            if (only_regime && strcmp(only_regime, regimes[g].name) != 0)
+                continue;
             sslrl_rng r;
             sslrl_rng_seed(&r, (uint64_t)(id * 10 + g));
             long rollouts = 0;
