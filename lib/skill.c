@@ -21,11 +21,13 @@ struct sslrl_skill {
     double q[SSLRL_MAX_ACTIONS];
     double X[SSLRL_MAX_ACTIONS * SSLRL_MAX_FEATURES];
     double y[SSLRL_MAX_ACTIONS];
-    int idx[SSLRL_MAX_ACTIONS];
+    int idx[SSLRL_MAX_ACTIONS];      /* the live next states' actions */
+    int net_of[SSLRL_MAX_ACTIONS];   /* the live index of each row of X */
     unsigned char unsafe[SSLRL_MAX_ACTIONS]; /* per live next state */
     int cand[SSLRL_MAX_ACTIONS];
     double cand_score[SSLRL_MAX_ACTIONS];
     double ball_xy[2 * SSLRL_MAX_SUBSTEPS];
+    sslrl_state ghost_at[SSLRL_MAX_SUBSTEPS];       /* the ghost's state at each substep */
     double robot_xy[2 * (SSLRL_MAX_SUBSTEPS + 1)];  /* the path of one translation */
     double robot_vxy[2 * (SSLRL_MAX_SUBSTEPS + 1)]; /* and its velocities */
     /* SSL: each translation's place and velocity after its first step
@@ -59,7 +61,7 @@ int sslrl_skill_create(const sslrl_experiment *e, const sslrl_world_params *p, c
         int n = sslrl_mlp_n_layers(m), sizes[SSLRL_MLP_MAX_LAYERS];
         for (int i = 0; i < n; i++)
             sizes[i] = sslrl_mlp_size(m, i);
-        rc = sslrl_mlp_create(n, sizes, e->n_actions, 0, &k->m);
+        rc = sslrl_mlp_create(n, sizes, e->n_actions > 2 ? e->n_actions : 2, 0, &k->m);
         if (rc == SSLRL_OK)
             rc = sslrl_mlp_copy_params(k->m, m);
     }
@@ -106,9 +108,9 @@ static void path(sslrl_skill *k, const sslrl_state *s, int first, int n)
     }
 }
 
-/* Could the robot on the path come within touching distance of the ghost
- * ball at any of the n_run substeps? */
-static int may_touch(const sslrl_skill *k, int n_run)
+/* The first of the n_run substeps at which the robot on the path could
+ * come within touching distance of the ghost ball, or -1. */
+static int first_touch(const sslrl_skill *k, int n_run)
 {
     double td = sslrl__touch_distance(&k->p);
     double td2 = td * td;
@@ -116,9 +118,9 @@ static int may_touch(const sslrl_skill *k, int n_run)
         double dx = k->ball_xy[2 * i] - k->robot_xy[2 * i];
         double dy = k->ball_xy[2 * i + 1] - k->robot_xy[2 * i + 1];
         if (dx * dx + dy * dy < td2)
-            return 1;
+            return i;
     }
-    return 0;
+    return -1;
 }
 
 /* Fills next[a] for the nine actions first..first+8 that share one
@@ -173,17 +175,25 @@ static void rollout(sslrl_skill *k, const sslrl_state *s, int a)
 /* The nine actions first..first+8 of one translation: the ghost's ball if
  * they cannot touch it; else one ODE rollout for all nine, since turning
  * within a step moves no ball (the paper model's body is round, the SSL
- * model's body keeps the step's first heading). Returns the rollouts run. */
+ * model's body keeps the step's first heading). Until the substep at which
+ * the robot may first touch the ball, the rollout is the ghost's: it
+ * resumes from the ghost's state there. Returns the rollouts run. */
 static int translation(sslrl_skill *k, const sslrl_state *s, int first, const sslrl_state *ghost, int n_run)
 {
     path(k, s, first, n_run);
-    if (!may_touch(k, n_run)) {
+    const int m = first_touch(k, n_run);
+    if (m < 0) {
         fan_out(k, s, ghost, first, n_run, n_run);
         return 0;
     }
+    if (m == 0 || k->cmd[first].kick) {
+        sslrl_world_set_state(k->w, s);
+        sslrl_world_step(k->w, &k->cmd[first]);
+    } else {
+        sslrl__world_step_resume(k->w, s, &k->cmd[first], m, &k->ghost_at[m], &k->robot_xy[2 * m],
+                                 &k->robot_vxy[2 * m]);
+    }
     sslrl_state rep;
-    sslrl_world_set_state(k->w, s);
-    sslrl_world_step(k->w, &k->cmd[first]);
     sslrl_world_get_state(k->w, &rep);
     fan_out(k, s, &rep, first, sslrl__world_last_substeps(k->w), n_run);
     return 1;
@@ -371,7 +381,7 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
     /* 1. The ball's own rollout, without the agent. */
     sslrl_state ghost;
     const sslrl_command still = {0, 0, 0, 0};
-    sslrl_world_step_ghost(k->w, &still, k->ball_xy, &n_run);
+    sslrl__world_step_ghost_states(k->w, &still, k->ball_xy, k->ghost_at, &n_run);
     sslrl_world_get_state(k->w, &ghost);
     rollouts++;
 
@@ -391,25 +401,34 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
     for (int first = 0; first < n_moving; first += SSLRL_N_OMEGAS)
         rollouts += translation(k, s, first, &ghost, n_run);
 
-    /* 4. Costs, one batched forward over the non-terminal next states. */
+    /* 4. Costs: terminal next states by their outcome, states the shield
+     * rules out as failures, the others by one batched forward. */
     int n_live = 0;
-    const int nf = e->n_features;
     for (int a = 0; a < n_act; a++) {
-        const sslrl_state *nx = &k->next[a];
-        if (nx->outcome != SSLRL_OUTCOME_NONE) {
-            k->q[a] = sslrl_experiment_cost((sslrl_outcome)nx->outcome);
-        } else {
-            sslrl__experiment_features(e, &k->p, nx, &k->fc, &k->X[n_live * nf]);
+        if (k->next[a].outcome != SSLRL_OUTCOME_NONE)
+            k->q[a] = sslrl_experiment_cost((sslrl_outcome)k->next[a].outcome);
+        else
             k->idx[n_live++] = a;
-        }
     }
-    if (n_live > 0 && sslrl_mlp_forward_batch(k->m, k->X, n_live, k->y) != SSLRL_OK)
+    const int n_safe = mark_unsafe(k, s, n_live);
+    const int nf = e->n_features;
+    int n_net = 0;
+    for (int i = 0; i < n_live; i++)
+        if (n_safe == 0 || !k->unsafe[i]) {
+            sslrl__experiment_features(e, &k->p, &k->next[k->idx[i]], &k->fc, &k->X[n_net * nf]);
+            k->net_of[n_net++] = i;
+        }
+    if (n_net == 1) { /* as a pair: the bits a batch gives it */
+        memcpy(&k->X[nf], k->X, (size_t)nf * sizeof *k->X);
+        k->net_of[1] = k->net_of[0];
+    }
+    if (n_net > 0 && sslrl_mlp_forward_batch(k->m, k->X, n_net > 1 ? n_net : 2, k->y) != SSLRL_OK)
         return SSLRL_EINVAL;
     const double step_cost = e->hold * sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
-    int n_safe = mark_unsafe(k, s, n_live);
     for (int i = 0; i < n_live; i++)
-        k->q[k->idx[i]] = n_safe > 0 && k->unsafe[i] ? sslrl_experiment_cost(SSLRL_OUTCOME_ROBOT_OUT)
-                                                     : step_cost + k->gamma * k->y[i];
+        k->q[k->idx[i]] = sslrl_experiment_cost(SSLRL_OUTCOME_ROBOT_OUT); /* unsafe, unless: */
+    for (int j = 0; j < n_net; j++)
+        k->q[k->idx[k->net_of[j]]] = step_cost + k->gamma * k->y[j];
 
     /* 5. Next states from which a kick would score are worth 0 after them. */
     rollouts += kick_checks(k, n_live);

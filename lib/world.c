@@ -1112,25 +1112,45 @@ static void ssl_kick(const sslrl_world_params *p, sslrl_state *s, double heading
     s->ball[3] = along * dy + vt * dx;
 }
 
-/* Runs the substeps of one decision; returns how many ran. with_robot = 0
- * leaves the agent out of the ball's collisions (the ghost rollout).
+/* Where a step resumes: at substep k0 of the step begun in *from, w->s
+ * the state at that substep's start, the SSL robot's pose and velocity
+ * there (its turning is not needed: contacts take the step's first
+ * heading). */
+typedef struct resume_at {
+    const sslrl_state *from;
+    int k0;
+    double pos[2], vel[2];
+} resume_at;
+
+/* Runs the substeps of one decision; returns how many ran (counting the
+ * k0 skipped when resuming). with_robot = 0 leaves the agent out of the
+ * ball's collisions (the ghost rollout). Writes the ball's position and
+ * (states, may be NULL) the whole state at each substep's start.
  * w->min_gap2 keeps the smallest squared ball-agent distance at a
- * substep's start. */
-static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, double *ball_xy)
+ * substep's start. A resumed step has no kick. */
+static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, double *ball_xy,
+                        sslrl_state *states, const resume_at *at0)
 {
     const sslrl_world_params *p = &w->p;
     sslrl_state *s = &w->s;
     const double dt = p->substep;
     const int ssl = p->robot_model == SSLRL_ROBOT_SSL;
-    const sslrl_state from = *s;
-    double vel[3], pose[3] = {s->robot[0], s->robot[1], s->robot[2]};
-    double rvel[3] = {s->robot_vel[0], s->robot_vel[1], s->robot_vel[2]};
+    const sslrl_state from = at0 ? *at0->from : *s;
+    double vel[3], pose[3] = {from.robot[0], from.robot[1], from.robot[2]};
+    double rvel[3] = {from.robot_vel[0], from.robot_vel[1], from.robot_vel[2]};
+    if (at0) {
+        pose[0] = at0->pos[0];
+        pose[1] = at0->pos[1];
+        rvel[0] = at0->vel[0];
+        rvel[1] = at0->vel[1];
+    }
     sslrl__command_velocity(from.robot[2], c, vel);
 
     /* The kick: decided once, at the start of the step. */
     int kick_sub = 0;
     double kick_fx = 0, kick_fy = 0;
-    if (with_robot && c->kick && !s->kicked && sslrl_world_ball_at_kicker(p, from.robot, s->ball)) {
+    if (!at0 && with_robot && c->kick && !s->kicked &&
+        sslrl_world_ball_at_kicker(p, from.robot, s->ball)) {
         if (ssl) {
             ssl_kick(p, s, from.robot[2]);
         } else {
@@ -1155,11 +1175,13 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
     }
 
     int k;
-    for (k = 0; k < w->n_step && s->outcome == SSLRL_OUTCOME_NONE; k++) {
+    for (k = at0 ? at0->k0 : 0; k < w->n_step && s->outcome == SSLRL_OUTCOME_NONE; k++) {
         if (ball_xy) {
             ball_xy[2 * k] = s->ball[0];
             ball_xy[2 * k + 1] = s->ball[1];
         }
+        if (states)
+            states[k] = *s;
         /* The robot over this substep: where it starts, how fast it goes. */
         double rv[3] = {vel[0], vel[1], vel[2]}, at[3];
         if (ssl) {
@@ -1257,8 +1279,22 @@ int sslrl_world_step(sslrl_world *w, const sslrl_command *c)
         return SSLRL_OK;
     ode_thread();
     const sslrl_state from = w->s;
-    w->last_n = run_substeps(w, c, 1, NULL);
+    w->last_n = run_substeps(w, c, 1, NULL, NULL, NULL);
     sslrl__finish_robot(&w->p, &w->s, &from, c, w->last_n);
+    return SSLRL_OK;
+}
+
+int sslrl__world_step_resume(sslrl_world *w, const sslrl_state *from, const sslrl_command *c, int k0,
+                             const sslrl_state *at, const double pos[2], const double vel[2])
+{
+    if (!w || !from || !c || !at || c->kick || k0 < 0 || k0 >= w->n_step ||
+        at->outcome != SSLRL_OUTCOME_NONE || from->outcome != SSLRL_OUTCOME_NONE)
+        return SSLRL_EINVAL;
+    ode_thread();
+    const resume_at r = {from, k0, {pos[0], pos[1]}, {vel[0], vel[1]}};
+    w->s = *at;
+    w->last_n = run_substeps(w, c, 1, NULL, NULL, &r);
+    sslrl__finish_robot(&w->p, &w->s, from, c, w->last_n);
     return SSLRL_OK;
 }
 
@@ -1266,6 +1302,12 @@ void sslrl__world_reset_gap(sslrl_world *w) { w->min_gap2 = INFINITY; }
 double sslrl__world_min_gap2(const sslrl_world *w) { return w->min_gap2; }
 
 int sslrl_world_step_ghost(sslrl_world *w, const sslrl_command *c, double *ball_xy, int *n_run)
+{
+    return sslrl__world_step_ghost_states(w, c, ball_xy, NULL, n_run);
+}
+
+int sslrl__world_step_ghost_states(sslrl_world *w, const sslrl_command *c, double *ball_xy,
+                                   sslrl_state *states, int *n_run)
 {
     if (!w || !c || !ball_xy || !n_run || !isfinite(c->theta) || !isfinite(c->v) ||
         !isfinite(c->omega))
@@ -1277,7 +1319,7 @@ int sslrl_world_step_ghost(sslrl_world *w, const sslrl_command *c, double *ball_
     ode_thread();
     sslrl_command still = *c;
     still.kick = 0;
-    *n_run = run_substeps(w, &still, 0, ball_xy);
+    *n_run = run_substeps(w, &still, 0, ball_xy, states, NULL);
     return SSLRL_OK;
 }
 

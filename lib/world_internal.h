@@ -39,6 +39,18 @@ void sslrl__ssl_turning(const sslrl_world_params *p, const sslrl_state *s, doubl
  * the paper model). */
 void sslrl__robot_path(const sslrl_world_params *p, const sslrl_state *s, const sslrl_command *c,
                        int n, double *xy, double *vxy);
+/* sslrl_world_step_ghost() also writing the whole state at the start of
+ * each substep run into states (n_step of them; may be NULL). */
+int sslrl__world_step_ghost_states(sslrl_world *w, const sslrl_command *c, double *ball_xy,
+                                   sslrl_state *states, int *n_run);
+/* sslrl_world_step() of a command without a kick from *from, resumed at
+ * substep k0 (0 <= k0 < n_step) in state *at with the SSL robot's place
+ * and velocity there (from sslrl__robot_path()): equal, bit for bit, to
+ * the whole step when no substep before k0 had the agent touch the ball
+ * (each is then the ghost's substep, and *at the ghost's state). Returns
+ * SSLRL_OK or SSLRL_EINVAL (a kick, k0 out of range, a terminal state). */
+int sslrl__world_step_resume(sslrl_world *w, const sslrl_state *from, const sslrl_command *c, int k0,
+                             const sslrl_state *at, const double pos[2], const double vel[2]);
 /* Centre distance below which the agent may touch the ball (contact
  * distance plus a safety margin). */
 double sslrl__touch_distance(const sslrl_world_params *p);

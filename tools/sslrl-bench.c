@@ -1,6 +1,7 @@
 /* sslrl-bench: decision latency of the lookahead per experiment and per
  * regime (ball out of reach, near, touching), on one thread. */
 #include <getopt.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -58,13 +59,17 @@ int main(int argc, char **argv)
                                              {"robot", required_argument, 0, 'r'},
                                              {"experiment", required_argument, 0, 'e'},
                                              {"regime", required_argument, 0, 'g'},
+                                             {"repeat", required_argument, 0, 'R'},
                                              {"help", no_argument, 0, 'h'},
                                              {0, 0, 0, 0}};
     int c;
-    long only = 0;
+    long only = 0, repeat = 1;
     const char *only_regime = NULL;
-    while ((c = getopt_long(argc, argv, "n:w:f:r:e:g:h", longopts, NULL)) != -1) {
-        if (c == 'g') {
+    while ((c = getopt_long(argc, argv, "n:w:f:r:e:g:R:h", longopts, NULL)) != -1) {
+        if (c == 'R') {
+            if (tool_int("--repeat", optarg, 1, 1000, &repeat))
+                return 2;
+        } else if (c == 'g') {
             only_regime = optarg;
             if (strcmp(optarg, "far") && strcmp(optarg, "near") && strcmp(optarg, "touch")) {
                 fprintf(stderr, "sslrl-bench: --regime is far, near or touch\n");
@@ -85,12 +90,14 @@ int main(int argc, char **argv)
         } else {
             fprintf(c == 'h' ? stdout : stderr,
                     "usage: sslrl-bench [-n DECISIONS] [-w WEIGHTS_DIR] [--field F] [--robot paper|ssl] [-e EXP]\n"
-                    "                   [--regime far|near|touch]\n"
+                    "                   [--regime far|near|touch] [--repeat R]\n"
                     "Times sslrl_skill_decide on one thread, per experiment and per regime:\n"
                     "  far:   robot 0.3-2.0 m from the ball (no action can reach it)\n"
                     "  near:  robot 0.12-0.25 m from the ball (some actions reach it)\n"
                     "  touch: robot touching the ball (0-4 mm gap, half of them facing it)\n"
-                    "With -w, the nets are DIR/expN.sslrlw; otherwise untrained 32-32 nets.\n");
+                    "With -w, the nets are DIR/expN.sslrlw; otherwise untrained 32-32 nets.\n"
+                    "--repeat R decides each state R times and keeps its fastest time: the\n"
+                    "decision's own cost, without the stalls a shared machine adds.\n");
             return c == 'h' ? 0 : 2;
         }
     }
@@ -144,9 +151,12 @@ int main(int argc, char **argv)
             for (long i = 0; i < n; i++) {
                 sslrl_state s = place(sslrl_skill_experiment(k), kp, &r, regimes[g].lo, regimes[g].hi);
                 sslrl_decision d;
-                double t0 = tool_now();
-                sslrl_skill_decide(k, &s, &d);
-                t[i] = (tool_now() - t0) * 1e3;
+                t[i] = INFINITY;
+                for (long j = 0; j < repeat; j++) {
+                    double t0 = tool_now();
+                    sslrl_skill_decide(k, &s, &d);
+                    t[i] = fmin(t[i], (tool_now() - t0) * 1e3);
+                }
                 rollouts += d.n_rollouts;
             }
             qsort(t, (size_t)n, sizeof(double), cmp_double);
