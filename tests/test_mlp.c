@@ -271,7 +271,7 @@ static void simd_equals_eigen(int n_sizes, const int *sizes, uint64_t seed)
     randomise_biases(m, seed + 1);
     double *X = random_data(max_batch, sizes[0], -3.0, 3.0, seed + 2);
     double ref[203], got[203];
-    const int ns[] = {2, 3, 7, 8, 9, 17, 64, max_batch};
+    const int ns[] = {2, 3, 7, 8, 9, 17, 64, 65, 129, max_batch};
     for (size_t t = 0; t < sizeof ns / sizeof ns[0]; t++) {
         assert_int_equal(sslrl_mlp_eigen_forward(m, X, ns[t], ref), SSLRL_OK);
         memset(got, 0, sizeof got);
