@@ -181,7 +181,7 @@ static int aim_is_for(const sslrl__aim *aim, const sslrl_state *s)
  * the ball's and the keeper's places only. A cached aim is reused while
  * those are the same bits; a new one replaces the older of the two. */
 static const sslrl__aim *aim_of(const sslrl_experiment *e, const sslrl_world_params *p,
-                                const sslrl_state *s, sslrl__features_cache *cache)
+                                const sslrl_state *s, sslrl__aims *cache)
 {
     for (int i = 0; i < 2; i++)
         if (aim_is_for(&cache->slot[i], s))
@@ -215,7 +215,7 @@ static const double *place_of(const sslrl_state *s, const sslrl__aim *aim, sslrl
     const double *b = s->ball, *r = s->robot;
     double dx = b[0] - r[0], dy = b[1] - r[1];
     const double key[3] = {dx, dy, aim->bt};
-    const double *v = m ? memo_get(m, key, 3) : NULL;
+    const double *v = memo_get(m, key, 3);
     if (v)
         return v;
     double *out = m->val;
@@ -240,13 +240,26 @@ static const double *heading_of(const sslrl_state *s, const sslrl__aim *aim, ssl
     return out;
 }
 
-/* The heading memo slot for a heading: the lookahead's next states take
- * the nine turning rates' headings over and over. */
-static sslrl__memo *heading_slot(sslrl__features_cache *cache, double heading)
+/* The heading memo entry for (heading, bt): open addressing from the
+ * heading's hash; a full table starts again empty. The lookahead's next
+ * states take the nine turning rates' headings over and over. */
+static sslrl__memo *heading_slot(sslrl__features_cache *cache, double heading, double bt)
 {
+    enum { N = 1 << SSLRL__HEADING_MEMO_BITS };
+    const double key[2] = {heading, bt};
     uint64_t bits;
     memcpy(&bits, &heading, sizeof bits);
-    return &cache->heading[(bits * 0x9E3779B97F4A7C15ull) >> (64 - SSLRL__HEADING_MEMO_BITS)];
+    const unsigned h = (unsigned)((bits * 0x9E3779B97F4A7C15ull) >> (64 - SSLRL__HEADING_MEMO_BITS));
+    unsigned i = h;
+    while (cache->heading[i].set && memcmp(cache->heading[i].key, key, sizeof key) != 0)
+        i = (i + 1) % N;
+    if (!cache->heading[i].set && ++cache->n_heading > N / 2) { /* keep probes short */
+        for (int j = 0; j < N; j++)
+            cache->heading[j].set = 0;
+        cache->n_heading = 1;
+        i = h;
+    }
+    return &cache->heading[i];
 }
 
 /* D, alpha, beta, and the velocities of a moving ball's experiment. */
@@ -268,18 +281,22 @@ static void state_vars(const sslrl_experiment *e, const sslrl_state *s, const ss
 void sslrl_experiment_state_vars(const sslrl_experiment *e, const sslrl_world_params *p,
                                  const sslrl_state *s, double *x)
 {
-    sslrl__features_cache cache;
-    memset(&cache, 0, sizeof cache);
-    const sslrl__aim *aim = aim_of(e, p, s, &cache);
-    state_vars(e, s, aim, place_of(s, aim, &cache.place), heading_of(s, aim, cache.heading), x);
+    sslrl__aims aims = {0};
+    sslrl__memo place = {0}, heading = {0};
+    const sslrl__aim *aim = aim_of(e, p, s, &aims);
+    state_vars(e, s, aim, place_of(s, aim, &place), heading_of(s, aim, &heading), x);
 }
 
-void sslrl__experiment_features(const sslrl_experiment *e, const sslrl_world_params *p,
-                                const sslrl_state *s, sslrl__features_cache *cache, double *x)
+/* The features from the aim, the place and the heading memo entries. */
+static void features(const sslrl_experiment *e, const sslrl_world_params *p, const sslrl_state *s,
+                     sslrl__aims *aims, sslrl__memo *place_memo, sslrl__features_cache *cache,
+                     double *x)
 {
-    const sslrl__aim *aim = aim_of(e, p, s, cache);
-    const double *place = place_of(s, aim, &cache->place);
-    const double *heading = heading_of(s, aim, heading_slot(cache, s->robot[2]));
+    const sslrl__aim *aim = aim_of(e, p, s, aims);
+    const double *place = place_of(s, aim, place_memo);
+    sslrl__memo one = {0};
+    const double *heading =
+        heading_of(s, aim, cache ? heading_slot(cache, s->robot[2], aim->bt) : &one);
     double v[SSLRL_MAX_VARS];
     state_vars(e, s, aim, place, heading, v);
     /* The robot's place relative to the ball in the ball-target frame
@@ -306,12 +323,18 @@ void sslrl__experiment_features(const sslrl_experiment *e, const sslrl_world_par
     }
 }
 
+void sslrl__experiment_features(const sslrl_experiment *e, const sslrl_world_params *p,
+                                const sslrl_state *s, sslrl__features_cache *cache, double *x)
+{
+    features(e, p, s, &cache->aims, &cache->place, cache, x);
+}
+
 void sslrl_experiment_features(const sslrl_experiment *e, const sslrl_world_params *p,
                                const sslrl_state *s, double *x)
 {
-    sslrl__features_cache cache;
-    memset(&cache, 0, sizeof cache);
-    sslrl__experiment_features(e, p, s, &cache, x);
+    sslrl__aims aims = {0};
+    sslrl__memo place = {0};
+    features(e, p, s, &aims, &place, NULL, x);
 }
 
 int sslrl__experiment_step(const sslrl_experiment *e, sslrl_world *w, int a, int *n_first,

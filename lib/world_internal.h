@@ -86,13 +86,18 @@ typedef struct sslrl__aim {
     double t[2], bt, c, sn; /* c, sn: cos and sin of bt */
     int set;
 } sslrl__aim;
+/* The last two aims; zeroed: none. */
+typedef struct sslrl__aims {
+    sslrl__aim slot[2];
+    int next; /* the slot to fill next */
+} sslrl__aims;
 /* A memo of one computation, keyed by up to 3 doubles (bit for bit). */
 typedef struct sslrl__memo {
     double key[3];
     double val[4];
     int set;
 } sslrl__memo;
-#define SSLRL__HEADING_MEMO_BITS 4
+#define SSLRL__HEADING_MEMO_BITS 6
 
 /* What the features of the lookahead's next states share, so that each is
  * computed once: the last two aims (most next states share the ghost
@@ -101,10 +106,10 @@ typedef struct sslrl__memo {
  * its heading against the aim (the nine rates' headings come back in
  * every translation). Zeroed: empty. */
 typedef struct sslrl__features_cache {
-    sslrl__aim slot[2];
-    int next; /* the aim slot to fill next */
+    sslrl__aims aims;
     sslrl__memo place;
     sslrl__memo heading[1 << SSLRL__HEADING_MEMO_BITS];
+    int n_heading; /* entries set */
 } sslrl__features_cache;
 
 /* sslrl_experiment_features() with what it shares with earlier states
