@@ -28,8 +28,10 @@ struct sslrl_skill {
     double cand_score[SSLRL_MAX_ACTIONS];
     double ball_xy[2 * SSLRL_MAX_SUBSTEPS];
     sslrl_state ghost_at[SSLRL_MAX_SUBSTEPS];       /* the ghost's state at each substep */
-    double robot_xy[2 * (SSLRL_MAX_SUBSTEPS + 1)];  /* the path of one translation */
-    double robot_vxy[2 * (SSLRL_MAX_SUBSTEPS + 1)]; /* and its velocities */
+    /* the paths of up to SSLRL__MAX_PATHS translations, and of the one at hand */
+    double path_xy[SSLRL__MAX_PATHS][2 * (SSLRL_MAX_SUBSTEPS + 1)];
+    double path_vxy[SSLRL__MAX_PATHS][2 * (SSLRL_MAX_SUBSTEPS + 1)];
+    const double *robot_xy, *robot_vxy;
     /* SSL: each translation's place and velocity after its first step
      * (pos x, y, vel x, y), from its path; first_ok[g] when known */
     double first_pv[SSLRL_MAX_ACTIONS / SSLRL_N_OMEGAS][4];
@@ -90,20 +92,29 @@ const sslrl_experiment *sslrl_skill_experiment(const sslrl_skill *k) { return &k
 const sslrl_state *sslrl_skill_next_states(const sslrl_skill *k) { return k->next; }
 const double *sslrl_skill_q(const sslrl_skill *k) { return k->q; }
 
-/* The path of translation command c from s over n substeps into
- * robot_xy / robot_vxy (n + 1 places and velocities); for the SSL robot
- * also the translation's place and velocity after its first step. */
-static void path(sslrl_skill *k, const sslrl_state *s, int first, int n)
+/* The paths of the count (<= SSLRL__MAX_PATHS) translations first,
+ * first + 9, ... from s over n substeps into path_xy / path_vxy (n + 1
+ * places and velocities each); for the SSL robot also each translation's
+ * place and velocity after its first step. */
+static void paths(sslrl_skill *k, const sslrl_state *s, int first, int count, int n)
 {
-    const int n_first = sslrl_world_substeps(k->w), g = first / SSLRL_N_OMEGAS;
+    const int n_first = sslrl_world_substeps(k->w);
     const int ssl = k->p.robot_model == SSLRL_ROBOT_SSL;
     const int len = ssl && n_first > n ? n_first : n;
-    sslrl__robot_path(&k->p, s, &k->cmd[first], len, k->robot_xy, k->robot_vxy);
-    if (ssl) {
-        k->first_pv[g][0] = k->robot_xy[2 * n_first];
-        k->first_pv[g][1] = k->robot_xy[2 * n_first + 1];
-        k->first_pv[g][2] = k->robot_vxy[2 * n_first];
-        k->first_pv[g][3] = k->robot_vxy[2 * n_first + 1];
+    sslrl_command c[SSLRL__MAX_PATHS];
+    double *xy[SSLRL__MAX_PATHS], *vxy[SSLRL__MAX_PATHS];
+    for (int t = 0; t < count; t++) {
+        c[t] = k->cmd[first + t * SSLRL_N_OMEGAS];
+        xy[t] = k->path_xy[t];
+        vxy[t] = k->path_vxy[t];
+    }
+    sslrl__robot_paths(&k->p, s, c, count, len, xy, vxy);
+    for (int t = 0; ssl && t < count; t++) {
+        const int g = first / SSLRL_N_OMEGAS + t;
+        k->first_pv[g][0] = xy[t][2 * n_first];
+        k->first_pv[g][1] = xy[t][2 * n_first + 1];
+        k->first_pv[g][2] = vxy[t][2 * n_first];
+        k->first_pv[g][3] = vxy[t][2 * n_first + 1];
         k->first_ok[g] = 1;
     }
 }
@@ -172,15 +183,18 @@ static void rollout(sslrl_skill *k, const sslrl_state *s, int a)
     sslrl_world_get_state(k->w, &k->next[a]);
 }
 
-/* The nine actions first..first+8 of one translation: the ghost's ball if
- * they cannot touch it; else one ODE rollout for all nine, since turning
- * within a step moves no ball (the paper model's body is round, the SSL
- * model's body keeps the step's first heading). Until the substep at which
- * the robot may first touch the ball, the rollout is the ghost's: it
- * resumes from the ghost's state there. Returns the rollouts run. */
-static int translation(sslrl_skill *k, const sslrl_state *s, int first, const sslrl_state *ghost, int n_run)
+/* The nine actions first..first+8 of one translation, whose path is the
+ * t-th of paths(): the ghost's ball if they cannot touch it; else one ODE
+ * rollout for all nine, since turning within a step moves no ball (the
+ * paper model's body is round, the SSL model's body keeps the step's
+ * first heading). Until the substep at which the robot may first touch
+ * the ball, the rollout is the ghost's: it resumes from the ghost's state
+ * there. Returns the rollouts run. */
+static int translation(sslrl_skill *k, const sslrl_state *s, int first, int t, const sslrl_state *ghost,
+                       int n_run)
 {
-    path(k, s, first, n_run);
+    k->robot_xy = k->path_xy[t];
+    k->robot_vxy = k->path_vxy[t];
     const int m = first_touch(k, n_run);
     if (m < 0) {
         fan_out(k, s, ghost, first, n_run, n_run);
@@ -394,12 +408,19 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
             rollouts += paper_kick(k, s, n_moving);
         }
     } else {
-        rollouts += translation(k, s, n_moving, &ghost, n_run); /* turning in place */
+        paths(k, s, n_moving, 1, n_run);
+        rollouts += translation(k, s, n_moving, 0, &ghost, n_run); /* turning in place */
     }
 
-    /* 3. Every translation: shares the ghost unless it may touch the ball. */
-    for (int first = 0; first < n_moving; first += SSLRL_N_OMEGAS)
-        rollouts += translation(k, s, first, &ghost, n_run);
+    /* 3. Every translation: shares the ghost unless it may touch the ball;
+     * their paths computed SSLRL__MAX_PATHS at a time. */
+    const int batch = SSLRL__MAX_PATHS * SSLRL_N_OMEGAS;
+    for (int first = 0; first < n_moving; first += batch) {
+        const int count = (n_moving - first < batch ? n_moving - first : batch) / SSLRL_N_OMEGAS;
+        paths(k, s, first, count, n_run);
+        for (int t = 0; t < count; t++)
+            rollouts += translation(k, s, first + t * SSLRL_N_OMEGAS, t, &ghost, n_run);
+    }
 
     /* 4. Costs: terminal next states by their outcome, states the shield
      * rules out as failures, the others by one batched forward. */

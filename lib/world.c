@@ -605,36 +605,45 @@ void sslrl_world_robot_motion(const sslrl_world_params *p, const sslrl_state *s,
     memcpy(vel, vs, sizeof vs);
 }
 
-void sslrl__robot_path(const sslrl_world_params *p, const sslrl_state *s, const sslrl_command *c,
-                       int n, double *xy, double *vxy)
+void sslrl__robot_paths(const sslrl_world_params *p, const sslrl_state *s, const sslrl_command *c,
+                        int count, int n, double *const *xy, double *const *vxy)
 {
-    double vdes[3];
-    sslrl__command_velocity(s->robot[2], c, vdes);
+    double vdes[SSLRL__MAX_PATHS][3];
+    for (int t = 0; t < count; t++)
+        sslrl__command_velocity(s->robot[2], &c[t], vdes[t]);
     if (p->robot_model != SSLRL_ROBOT_SSL) {
-        for (int i = 0; i <= n; i++) {
-            double pose[3];
-            sslrl_world_robot_pose(s->robot, c, i * p->substep, pose);
-            xy[2 * i] = pose[0];
-            xy[2 * i + 1] = pose[1];
-            if (vxy) {
-                vxy[2 * i] = vdes[0];
-                vxy[2 * i + 1] = vdes[1];
+        for (int t = 0; t < count; t++)
+            for (int i = 0; i <= n; i++) {
+                double pose[3];
+                sslrl_world_robot_pose(s->robot, &c[t], i * p->substep, pose);
+                xy[t][2 * i] = pose[0];
+                xy[t][2 * i + 1] = pose[1];
+                vxy[t][2 * i] = vdes[t][0];
+                vxy[t][2 * i + 1] = vdes[t][1];
             }
-        }
         return;
     }
-    /* the translation alone: the place does not depend on the turning */
-    double pos[2] = {s->robot[0], s->robot[1]}, vel[2] = {s->robot_vel[0], s->robot_vel[1]};
+    /* The translation alone (the place does not depend on the turning),
+     * the paths side by side: each substep's square root and division wait
+     * for the last, so one path alone leaves the core idle. */
+    double pos[SSLRL__MAX_PATHS][2], vel[SSLRL__MAX_PATHS][2];
+    for (int t = 0; t < count; t++) {
+        pos[t][0] = s->robot[0];
+        pos[t][1] = s->robot[1];
+        vel[t][0] = s->robot_vel[0];
+        vel[t][1] = s->robot_vel[1];
+    }
     for (int i = 0;; i++) {
-        xy[2 * i] = pos[0];
-        xy[2 * i + 1] = pos[1];
-        if (vxy) {
-            vxy[2 * i] = vel[0];
-            vxy[2 * i + 1] = vel[1];
+        for (int t = 0; t < count; t++) {
+            xy[t][2 * i] = pos[t][0];
+            xy[t][2 * i + 1] = pos[t][1];
+            vxy[t][2 * i] = vel[t][0];
+            vxy[t][2 * i + 1] = vel[t][1];
         }
         if (i == n)
             break;
-        ssl_translate(p, vdes, pos, vel);
+        for (int t = 0; t < count; t++)
+            ssl_translate(p, vdes[t], pos[t], vel[t]);
     }
 }
 

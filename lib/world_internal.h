@@ -31,21 +31,23 @@ void sslrl__ssl_translation(const sslrl_world_params *p, const sslrl_state *s, c
                             int n, double pos[2], double vel[2]);
 void sslrl__ssl_turning(const sslrl_world_params *p, const sslrl_state *s, double omega, int n,
                         double *h, double *w);
-/* The agent's centre at the start of each of n substeps of c begun in s
- * and after the last (2 (n + 1) doubles): where every rollout puts it for
- * that substep's contacts, and where sslrl__ssl_translation() puts it
- * after i substeps. vxy (NULL for none) gets its velocity at the same
- * instants, as sslrl__ssl_translation() does (the commanded velocity for
- * the paper model). */
-void sslrl__robot_path(const sslrl_world_params *p, const sslrl_state *s, const sslrl_command *c,
-                       int n, double *xy, double *vxy);
+/* The agent's centre at the start of each of n substeps of each of the
+ * count (1..SSLRL__MAX_PATHS) commands c[t] begun in s, and after the last:
+ * 2 (n + 1) doubles into xy[t]. These are the places where every rollout
+ * puts it for that substep's contacts, and where sslrl__ssl_translation()
+ * puts it after i substeps. vxy[t] gets its velocity at the same instants,
+ * as sslrl__ssl_translation() does (the commanded velocity for the paper
+ * model). */
+#define SSLRL__MAX_PATHS 4
+void sslrl__robot_paths(const sslrl_world_params *p, const sslrl_state *s, const sslrl_command *c,
+                        int count, int n, double *const *xy, double *const *vxy);
 /* sslrl_world_step_ghost() also writing the whole state at the start of
  * each substep run into states (n_step of them; may be NULL). */
 int sslrl__world_step_ghost_states(sslrl_world *w, const sslrl_command *c, double *ball_xy,
                                    sslrl_state *states, int *n_run);
 /* sslrl_world_step() of a command without a kick from *from, resumed at
  * substep k0 (0 <= k0 < n_step) in state *at with the SSL robot's place
- * and velocity there (from sslrl__robot_path()): equal, bit for bit, to
+ * and velocity there (from sslrl__robot_paths()): equal, bit for bit, to
  * the whole step when no substep before k0 had the agent touch the ball
  * (each is then the ghost's substep, and *at the ghost's state). Returns
  * SSLRL_OK or SSLRL_EINVAL (a kick, k0 out of range, a terminal state). */
