@@ -3,7 +3,11 @@
 
 A team's decision-making module (its "AI process") sends the world state to
 sslrl-server and gets back the robot command of the learned shooting skill.
-This example sends one made-up state and prints the command.
+This example sends one made-up state and prints the command. With
+--choose-shooter it asks the skill for two robots of the same team (robot
+0 half a metre behind the ball, robot 1 at the ball facing the goal) and
+picks as the shooter the one whose reply has the lower predicted
+cost-to-go (`value`): the ranking a DMM may read from it (docs/SERVER.md).
 
 Needs the `lcm` package from PyPI and the Python bindings of the
 repository's message types. `make venv` puts the package into a virtual
@@ -28,21 +32,33 @@ STATUS = ["ok", "superseded", "deadline", "late", "bad_number", "off_field",
           "unknown_robot", "unknown_skill", "terminal", "bad_request", "internal"]
 
 
-def make_request(args, seq):
-    """A robot behind the ball, facing roughly at the +x goal."""
+BALL = (1.2, 0.3)   # our numbers attack +x (attack_sign flips them)
+GOAL_X = 3.025      # the goal line of the paper's field
+
+
+def make_request(args, seq, robot_id, at_ball=False):
+    """A robot half a metre behind the ball, facing it; at_ball: right
+    behind the ball, facing the goal's centre, the ball at its front."""
     rq = skill_request_t()
     rq.seq = seq
     rq.timestamp_us = int(time.time() * 1e6)
-    rq.robot_id = args.robot
+    rq.robot_id = robot_id
     rq.skill = args.skill
     rq.attack_sign = args.attack_sign
-    s = args.attack_sign                 # our numbers below attack +x
-    rq.ball_x, rq.ball_y = s * 1.2, s * 0.3
+    s = args.attack_sign
+    rq.ball_x, rq.ball_y = s * BALL[0], s * BALL[1]
     rq.ball_vx = rq.ball_vy = 0.0
     if args.skill in (2, 5, 6):          # moving-ball skills
         rq.ball_vx, rq.ball_vy = s * 0.2, s * -0.6
-    rq.robot_x, rq.robot_y = s * 0.7, s * 0.1
-    heading = math.atan2(0.3 - 0.1, 1.2 - 0.7)
+    if at_ball:
+        aim = math.atan2(0.0 - BALL[1], GOAL_X - BALL[0])
+        d = 0.115                        # robot radius 0.09 + ball radius 0.0215, and a little
+        x, y = BALL[0] - d * math.cos(aim), BALL[1] - d * math.sin(aim)
+        heading = aim
+    else:
+        x, y = 0.7, 0.1
+        heading = math.atan2(BALL[1] - y, BALL[0] - x)
+    rq.robot_x, rq.robot_y = s * x, s * y
     rq.robot_heading = heading if s > 0 else heading + math.pi
     rq.robot_vx = rq.robot_vy = rq.robot_omega = 0.0
     rq.keeper_present = args.skill >= 3  # skills 3-6 play against a keeper
@@ -65,6 +81,8 @@ def main():
     ap.add_argument("--robot", type=int, default=0)
     ap.add_argument("--attack-sign", type=int, default=1, choices=(1, -1))
     ap.add_argument("--timeout", type=float, default=5.0, help="seconds")
+    ap.add_argument("--choose-shooter", action="store_true",
+                    help="ask for robots 0 and 1 and pick the one with the lower value")
     args = ap.parse_args()
 
     tx = lcm.LCM(args.request_url)
@@ -75,29 +93,34 @@ def main():
         got.append(skill_reply_t.decode(data))
 
     rx.subscribe(args.reply_channel, on_reply)
+    seq = [int(time.time() * 1000) & 0x7FFFFFFF]
 
-    seq = int(time.time() * 1000) & 0x7FFFFFFF
-    end = time.monotonic() + args.timeout
-    reply = None
-    while reply is None and time.monotonic() < end:
-        seq += 1
-        rq = make_request(args, seq)
-        sent = time.monotonic()
-        tx.publish(args.request_channel, rq.encode())
-        # Wait up to 0.25 s for the answer to this request, then ask again.
-        while reply is None and time.monotonic() - sent < 0.25:
-            ready, _, _ = select.select([rx.fileno()], [], [], 0.05)
-            if ready:
-                rx.handle()
-            for r in got:
-                if r.seq == seq and r.robot_id == args.robot:
-                    reply = r
-            got.clear()
-    if reply is None:
+    def ask(robot_id, at_ball=False):
+        """Sends the robot's state until its reply comes (or the timeout)."""
+        end = time.monotonic() + args.timeout
+        while time.monotonic() < end:
+            seq[0] += 1
+            rq = make_request(args, seq[0], robot_id, at_ball)
+            sent = time.monotonic()
+            tx.publish(args.request_channel, rq.encode())
+            # Wait up to 0.25 s for the answer to this request, then ask again.
+            while time.monotonic() - sent < 0.25:
+                ready, _, _ = select.select([rx.fileno()], [], [], 0.05)
+                if ready:
+                    rx.handle()
+                for r in got:
+                    if r.seq == seq[0] and r.robot_id == robot_id:
+                        got.clear()
+                        return r, (time.monotonic() - sent) * 1e3
+                got.clear()
         print("no reply from sslrl-server within %.1f s" % args.timeout, file=sys.stderr)
-        return 1
+        return None, 0.0
 
-    rtt_ms = (time.monotonic() - sent) * 1e3
+    if args.choose_shooter:
+        return choose_shooter(ask)
+    reply, rtt_ms = ask(args.robot)
+    if reply is None:
+        return 1
     name = STATUS[reply.status] if 0 <= reply.status < len(STATUS) else "?"
     print("robot %d skill %d: status %d (%s), round trip %.2f ms"
           % (reply.robot_id, reply.skill, reply.status, name, rtt_ms))
@@ -108,6 +131,26 @@ def main():
               % ("yes" if reply.kick else "no", reply.kick_speed, reply.action, reply.value))
         print("  server: %d us queued, %d us deciding" % (reply.queue_us, reply.compute_us))
     return 0 if name == "ok" else 2
+
+
+def choose_shooter(ask):
+    """Robot 0 behind the ball, robot 1 at it: the lower value shoots. The
+    value ranks positions within one skill (0 a kick the lookahead followed
+    into the goal, 1 a certain failure); it is not a calibrated chance."""
+    values = {}
+    for robot_id, at_ball in ((0, False), (1, True)):
+        reply, _ = ask(robot_id, at_ball)
+        if reply is None:
+            return 1
+        if STATUS[reply.status] not in ("ok", "late"):
+            print("robot %d: status %d" % (robot_id, reply.status), file=sys.stderr)
+            return 2
+        values[robot_id] = reply.value
+        print("robot %d: predicted cost-to-go %.4f, kick %s"
+              % (robot_id, reply.value, "yes" if reply.kick else "no"))
+    shooter = min(values, key=values.get)
+    print("robot %d shoots (the lower predicted cost-to-go)" % shooter)
+    return 0
 
 
 if __name__ == "__main__":

@@ -1030,7 +1030,8 @@ static void test_rt_priority(void **state)
 }
 
 /* examples/dmm_example.py, with bindings lcm-gen -p makes from the lcm/ files,
- * sends one robot's state and prints the command. */
+ * sends one robot's state and prints the command; then chooses a shooter
+ * of two robots by their values. */
 static void test_python_dmm_example(void **state)
 {
     fixture *f = *state;
@@ -1065,6 +1066,25 @@ static void test_python_dmm_example(void **state)
     assert_non_null(strstr(text, "status 0 (ok)"));
     assert_non_null(strstr(text, "robot 5"));
     assert_non_null(strstr(text, "action"));
+
+    /* --choose-shooter: robot 1, at the ball facing the goal, has the kick
+     * the lookahead follows into the goal (value 0, known dynamics, whatever
+     * the net); robot 0, half a metre away, cannot do better than a step. */
+    snprintf(cmd, sizeof cmd,
+             "PYTHONPATH=%s/py %s examples/dmm_example.py --request-url '%s' "
+             "--reply-url '%s' --skill 1 --choose-shooter >%s 2>&1",
+             f->dir, py, f->rq_url, f->rp_url, out);
+    rc = system(cmd);
+    text[0] = 0;
+    if ((fp = fopen(out, "r"))) {
+        size_t n = fread(text, 1, sizeof text - 1, fp);
+        text[n] = 0;
+        fclose(fp);
+    }
+    if (rc != 0)
+        fail_msg("dmm_example.py --choose-shooter failed (%d):\n%s", rc, text);
+    assert_non_null(strstr(text, "robot 1: predicted cost-to-go 0.0000, kick yes"));
+    assert_non_null(strstr(text, "robot 1 shoots"));
 }
 int main(void)
 {
