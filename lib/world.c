@@ -42,6 +42,7 @@ struct sslrl_world {
     int n_step; /* substeps one sslrl_world_step() runs: n_sub, or a lookahead's hold */
     int last_n; /* substeps the last step ran */
     double min_gap2; /* smallest squared ball-agent distance seen (sslrl__world_reset_gap) */
+    int ode_free_ball; /* 1: ODE steps the paper model's ball also without contacts */
     sslrl_state s;
 };
 
@@ -1257,7 +1258,18 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
                 dBodyAddForce(w->ball, kick_fx, kick_fy, 0);
         }
 
-        if (!ssl || n_contacts > 0) {
+        if (!ssl && n_contacts == 0 && !w->ode_free_ball) {
+            /* No contact: the step ODE's dWorldStep takes for a lone body
+             * without gravity, joints or turning (v += (h / m) F, x += h v),
+             * the same bits (tests/test_world.c compares the two). */
+            const dReal *bv = dBodyGetLinearVel(w->ball), *bf = dBodyGetForce(w->ball);
+            const double h_inv_m = dt * (1.0 / p->ball_mass);
+            s->ball[2] = bv[0] + h_inv_m * bf[0];
+            s->ball[3] = bv[1] + h_inv_m * bf[1];
+            s->ball[0] += dt * s->ball[2];
+            s->ball[1] += dt * s->ball[3];
+            dBodySetForce(w->ball, 0, 0, 0);
+        } else if (!ssl || n_contacts > 0) {
             dWorldStep(w->world, dt);
             dJointGroupEmpty(w->contacts);
             const dReal *bp = dBodyGetPosition(w->ball);
@@ -1308,6 +1320,7 @@ int sslrl__world_step_resume(sslrl_world *w, const sslrl_state *from, const sslr
 }
 
 void sslrl__world_reset_gap(sslrl_world *w) { w->min_gap2 = INFINITY; }
+void sslrl__world_ode_free_ball(sslrl_world *w, int on) { w->ode_free_ball = on; }
 double sslrl__world_min_gap2(const sslrl_world *w) { return w->min_gap2; }
 
 int sslrl_world_step_ghost(sslrl_world *w, const sslrl_command *c, double *ball_xy, int *n_run)

@@ -57,6 +57,11 @@ int sslrl__world_step_resume(sslrl_world *w, const sslrl_state *from, const sslr
  * distance plus a safety margin). */
 double sslrl__touch_distance(const sslrl_world_params *p);
 
+/* on = 1: ODE's dWorldStep also moves the paper model's ball when it
+ * touches nothing (instead of the same step written out); for the test
+ * that the two agree. */
+void sslrl__world_ode_free_ball(sslrl_world *w, int on);
+
 /* The smallest squared ball-agent distance at a substep's start since the
  * last reset. */
 void sslrl__world_reset_gap(sslrl_world *w);

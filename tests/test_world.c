@@ -14,7 +14,9 @@
 
 #include "sslrl/error.h"
 #include "sslrl/experiment.h"
+#include "sslrl/rng.h"
 #include "sslrl/world.h"
+#include "world_internal.h" /* sslrl__world_ode_free_ball */
 
 static sslrl_world_params P;
 
@@ -681,6 +683,55 @@ static void test_same_seed_same_episode(void **st)
     sslrl_world_destroy(b);
 }
 
+/* The paper model's ball touching nothing is moved by a written-out copy
+ * of ODE's step: the same bits as dWorldStep, step after step, over
+ * random episodes of every experiment with random actions (kicks, pushes,
+ * walls and keepers included). */
+static void test_free_ball_equals_ode(void **st)
+{
+    (void)st;
+    sslrl_world *a = make(&(sslrl_state){.touch_time = -1});
+    sslrl_world *b = make(&(sslrl_state){.touch_time = -1});
+    sslrl__world_ode_free_ball(b, 1);
+    sslrl_rng r;
+    sslrl_rng_seed(&r, 77);
+    int steps = 0;
+    for (int id = 1; id <= 6; id++) {
+        sslrl_experiment e;
+        sslrl_experiment_get(id, &e);
+        for (int ep = 0; ep < 12; ep++) {
+            sslrl_state s;
+            assert_int_equal(sslrl_experiment_start(&e, &P, 500 + (uint64_t)ep, &s), SSLRL_OK);
+            if (ep % 2) { /* at the ball, facing the goal: kicks and pushes */
+                sslrl_state k = at_kicker(0.5, 0.2 * ep - 1.0, 0.1 * ep - 0.6);
+                memcpy(k.keeper, s.keeper, sizeof k.keeper);
+                memcpy(k.keeper_home, s.keeper_home, sizeof k.keeper_home);
+                k.keeper_mode = s.keeper_mode;
+                s = k;
+            }
+            assert_int_equal(sslrl_world_set_state(a, &s), SSLRL_OK);
+            assert_int_equal(sslrl_world_set_state(b, &s), SSLRL_OK);
+            for (int k = 0; k < 60 && s.outcome == SSLRL_OUTCOME_NONE; k++, steps++) {
+                int act = (int)sslrl_rng_below(&r, (uint32_t)e.n_actions);
+                assert_int_equal(sslrl_experiment_step(&e, a, act), SSLRL_OK);
+                assert_int_equal(sslrl_experiment_step(&e, b, act), SSLRL_OK);
+                sslrl_state sa, sb;
+                sslrl_world_get_state(a, &sa);
+                sslrl_world_get_state(b, &sb);
+                if (memcmp(&sa, &sb, sizeof sa) != 0)
+                    fail_msg("exp %d episode %d step %d: ball %.17g,%.17g moving %.17g,%.17g "
+                             "(written out) vs %.17g,%.17g moving %.17g,%.17g (ODE)", id, ep, k,
+                             sa.ball[0], sa.ball[1], sa.ball[2], sa.ball[3], sb.ball[0],
+                             sb.ball[1], sb.ball[2], sb.ball[3]);
+                s = sa;
+            }
+        }
+    }
+    assert_true(steps > 1000);
+    sslrl_world_destroy(a);
+    sslrl_world_destroy(b);
+}
+
 static void test_save_restore(void **st)
 {
     (void)st;
@@ -765,6 +816,7 @@ int main(void)
         cmocka_unit_test(test_smarter_keeper_blocks_slow_shot),
         cmocka_unit_test(test_same_seed_same_episode),
         cmocka_unit_test(test_save_restore),
+        cmocka_unit_test(test_free_ball_equals_ode),
         cmocka_unit_test(test_two_threads),
     };
     return cmocka_run_group_tests(tests, setup, NULL);
