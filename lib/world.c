@@ -140,6 +140,10 @@ int sslrl_field_in_defense(const sslrl_field *f, double x, double y)
     return dx * dx + dy * dy <= f->defense_radius * f->defense_radius;
 }
 
+/* Midpoints closer than this (as a fraction of the segment) to the
+ * closed-form border are tested (sslrl__defense_border_bisect). */
+#define BORDER_BAND 1e-12
+
 int sslrl_field_defense_border(const sslrl_field *f, double x, double y, double *bx, double *by)
 {
     double gx = f->length / 2;
@@ -156,10 +160,60 @@ int sslrl_field_defense_border(const sslrl_field *f, double x, double y, double 
         *by = t * y;
         return SSLRL_OK;
     }
-    /* Bisection on the segment goal centre -> (x, y): inside at 0, outside at 1. */
+    sslrl__defense_border_bisect(f, x, y, BORDER_BAND, bx, by);
+    return SSLRL_OK;
+}
+
+/* Where the segment from the goal centre towards (x, y) leaves the rounded
+ * area, as a fraction t of the segment, in closed form; -1 when (x, y) is
+ * not in front of the goal line (then nothing is known). */
+static double rounded_border_t(const sslrl_field *f, double x, double y)
+{
+    const double a = f->length / 2 - x, b = fabs(y), h = f->defense_stretch / 2;
+    const double r = f->defense_radius;
+    if (!(a > 0))
+        return -1.0;
+    /* on the straight part while |t y| <= h: t a = r */
+    if (b * r <= h * a)
+        return r / a;
+    /* on the quarter circle: (t a)^2 + (t b - h)^2 = r^2, the larger root */
+    const double q = a * a + b * b, disc = b * b * h * h - q * (h * h - r * r);
+    return disc >= 0 ? (b * h + sqrt(disc)) / q : -1.0;
+}
+
+void sslrl__defense_border_bisect(const sslrl_field *f, double x, double y, double band, double *bx,
+                                  double *by)
+{
+    /* Bisection on the segment goal centre -> (x, y): inside at 0, outside
+     * at 1. A midpoint more than `band` from the closed-form border t is
+     * inside or outside without testing it: the border is known to far
+     * better than that (rounding moves it by ~1e-16). So the first k
+     * steps, all of whose midpoints lie outside the band, just bracket t
+     * by the level-k dyadic interval holding the band; the rest test their
+     * midpoints, until the interval is two neighbouring doubles (every
+     * later step leaves it as it is). The same steps, and the same result,
+     * as testing every midpoint (which band <= 0 does). */
+    const double gx = f->length / 2;
+    const double t = band > 0 ? rounded_border_t(f, x, y) : -1.0;
     double lo = 0.0, hi = 1.0;
-    for (int i = 0; i < 60; i++) {
+    int i = 0;
+    if (t - band > 0 && t + band < 1) {
+        /* the band's ends as 60-bit binary fractions (exact: a power-of-two
+         * scaling, then truncation); k leading bits in common */
+        const double two60 = 1152921504606846976.0;
+        const uint64_t u = (uint64_t)((t - band) * two60), v = (uint64_t)((t + band) * two60);
+        const uint64_t d = u ^ v;
+        i = d ? __builtin_clzll(d) - 4 : 60; /* 64 - 60 unused high bits */
+        if (i > 50)
+            i = 50;
+        const uint64_t kept = u >> (60 - i) << (60 - i);
+        lo = (double)kept / two60;
+        hi = lo + 1.0 / (double)(UINT64_C(1) << i);
+    }
+    for (; i < 60; i++) {
         double mid = 0.5 * (lo + hi);
+        if (band > 0 && (mid == lo || mid == hi))
+            break;
         if (sslrl_field_in_defense(f, gx + mid * (x - gx), mid * y))
             lo = mid;
         else
@@ -167,10 +221,7 @@ int sslrl_field_defense_border(const sslrl_field *f, double x, double y, double 
     }
     *bx = gx + lo * (x - gx);
     *by = lo * y;
-    return SSLRL_OK;
 }
-
-/* ---- parameters ------------------------------------------------------------- */
 
 int sslrl_robot_model_parse(const char *name, sslrl_robot_model *out)
 {

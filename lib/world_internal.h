@@ -57,6 +57,13 @@ int sslrl__world_step_resume(sslrl_world *w, const sslrl_state *from, const sslr
  * distance plus a safety margin). */
 double sslrl__touch_distance(const sslrl_world_params *p);
 
+/* The rounded defense area's border point of sslrl_field_defense_border()
+ * ((x, y) outside the area): a bisection that tests only the midpoints
+ * within band of the closed-form border (band <= 0: every midpoint, the
+ * plain bisection; for the test that the two agree). */
+void sslrl__defense_border_bisect(const sslrl_field *f, double x, double y, double band, double *bx,
+                                  double *by);
+
 /* on = 1: ODE's dWorldStep also moves the paper model's ball when it
  * touches nothing (instead of the same step written out); for the test
  * that the two agree. */

@@ -129,6 +129,43 @@ static void test_defense_border(void **st)
     assert_true(fabs(bx - 3.5) < 1e-12 && fabs(by + 0.5) < 1e-12);
 }
 
+/* The rounded area's border point with the closed form's help is the plain
+ * bisection's, bit for bit: points all over the field, and points a
+ * hair outside the border (where the tested band matters). */
+static void test_defense_border_fast_equals_bisection(void **st)
+{
+    (void)st;
+    const sslrl_field *f = &P.field;
+    assert_int_equal(f->defense_shape, SSLRL_DEFENSE_ROUNDED);
+    sslrl_rng r;
+    sslrl_rng_seed(&r, 5);
+    int n = 0;
+    for (int i = 0; i < 200000; i++) {
+        double x, y;
+        if (i % 2) {
+            x = sslrl_rng_range(&r, -f->length / 2, f->length / 2);
+            y = sslrl_rng_range(&r, -f->width / 2, f->width / 2);
+        } else { /* just outside the border: a border point pushed out a little */
+            double a = sslrl_rng_range(&r, -M_PI / 2, M_PI / 2), bx, by;
+            double far_x = f->length / 2 - 3.0 * cos(a), far_y = 3.0 * sin(a);
+            sslrl__defense_border_bisect(f, far_x, far_y, 0, &bx, &by);
+            double e = pow(10.0, -sslrl_rng_range(&r, 3, 15));
+            x = f->length / 2 + (bx - f->length / 2) * (1 + e);
+            y = by * (1 + e);
+        }
+        if (sslrl_field_in_defense(f, x, y))
+            continue;
+        double fx, fy, sx, sy;
+        assert_int_equal(sslrl_field_defense_border(f, x, y, &fx, &fy), SSLRL_OK);
+        sslrl__defense_border_bisect(f, x, y, 0, &sx, &sy);
+        if (memcmp(&fx, &sx, sizeof fx) != 0 || memcmp(&fy, &sy, sizeof fy) != 0)
+            fail_msg("(%.17g, %.17g): border %.17g,%.17g against the bisection's %.17g,%.17g", x,
+                     y, fx, fy, sx, sy);
+        n++;
+    }
+    assert_true(n > 150000);
+}
+
 static void test_params_check(void **st)
 {
     (void)st;
@@ -797,6 +834,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_presets),
         cmocka_unit_test(test_defense_border),
+        cmocka_unit_test(test_defense_border_fast_equals_bisection),
         cmocka_unit_test(test_params_check),
         cmocka_unit_test(test_params_bounds),
         cmocka_unit_test(test_params_relations),
