@@ -458,6 +458,17 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
     for (int a = 1; a < n_act; a++)
         if (k->q[a] < k->q[best])
             best = a;
+    /* 6. A kick's ties go to the least turning: the nine kicks of a kick
+     * followed to its end tie, and a real robot, whose kicker fires a frame
+     * or two after the command, then kicks where it faced. (The kicks are
+     * the last actions, so every action tied with a kick is a kick.) */
+    if (best >= n_moving) {
+        int calm = best;
+        for (int a = best + 1; a < n_act; a++)
+            if (k->q[a] == k->q[best] && fabs(k->cmd[a].omega) < fabs(k->cmd[calm].omega))
+                calm = a;
+        best = calm;
+    }
     out->action = best;
     out->value = k->q[best];
     out->command = k->cmd[best];

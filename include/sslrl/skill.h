@@ -4,7 +4,8 @@
  * a of the experiment with ODE, the cost c(s, a, s'_a) of eq. (3), one
  * batched MLP forward over all non-terminal next states, and
  *     q_a = c(s, a, s'_a) + gamma * V(s'_a)     (V = 0 at terminal s'_a)
- *     v   = min_a q_a,   best = argmin_a q_a    (lowest index on ties)
+ *     v   = min_a q_a,   best = argmin_a q_a    (lowest index on ties,
+ *                                               but see kicks below)
  * (with one refinement for kicks, below).
  * It is the code both sslrl-train and sslrl-server run.
  *
@@ -23,6 +24,11 @@
  * outcome; if it scores, V(s'_a) = 0 instead of the net's value. The net
  * then only has to learn the smooth approach, not the sharp edge of the
  * kicker's reach.
+ *
+ * Ties among the kick actions (a kick followed to its end gives all nine
+ * the same q) go to the one that turns least (the smallest |omega|), not to
+ * the lowest index, the fastest turn: a real robot's kicker fires a frame
+ * or two after the command, and should find the robot where it faced.
  *
  * And they keep the SSL robot (acceleration-limited) on the field: a live
  * next state from which the robot, braking straight at robot_accel, would
