@@ -143,9 +143,20 @@ static void fan_out(sslrl_skill *k, const sslrl_state *s, const sslrl_state *bas
                     int n_path)
 {
     if (k->p.robot_model != SSLRL_ROBOT_SSL) {
+        /* sslrl__finish_robot() of each rate: the translation's velocity,
+         * the same for the nine, from the path */
+        const double t = n * k->p.substep, vx = k->robot_vxy[0], vy = k->robot_vxy[1];
         for (int j = 0; j < SSLRL_N_OMEGAS; j++) {
-            k->next[first + j] = *base;
-            sslrl__finish_robot(&k->p, &k->next[first + j], s, &k->cmd[first + j], n);
+            sslrl_state *nx = &k->next[first + j];
+            const double omega = k->cmd[first + j].omega;
+            *nx = *base;
+            nx->robot[0] = s->robot[0] + vx * t;
+            nx->robot[1] = s->robot[1] + vy * t;
+            nx->robot[2] = sslrl_wrap_angle(s->robot[2] + omega * t);
+            nx->robot_vel[0] = vx;
+            nx->robot_vel[1] = vy;
+            nx->robot_vel[2] = omega;
+            sslrl__robot_checks(&k->p, nx);
         }
         return;
     }

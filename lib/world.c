@@ -664,12 +664,12 @@ void sslrl__robot_paths(const sslrl_world_params *p, const sslrl_state *s, const
     for (int t = 0; t < count; t++)
         sslrl__command_velocity(s->robot[2], &c[t], vdes[t]);
     if (p->robot_model != SSLRL_ROBOT_SSL) {
+        /* sslrl_world_robot_pose()'s places, its velocity computed once */
         for (int t = 0; t < count; t++)
             for (int i = 0; i <= n; i++) {
-                double pose[3];
-                sslrl_world_robot_pose(s->robot, &c[t], i * p->substep, pose);
-                xy[t][2 * i] = pose[0];
-                xy[t][2 * i + 1] = pose[1];
+                const double dt = i * p->substep;
+                xy[t][2 * i] = s->robot[0] + vdes[t][0] * dt;
+                xy[t][2 * i + 1] = s->robot[1] + vdes[t][1] * dt;
                 vxy[t][2 * i] = vdes[t][0];
                 vxy[t][2 * i + 1] = vdes[t][1];
             }
