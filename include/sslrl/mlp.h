@@ -14,11 +14,14 @@
  * shared between handles.
  *
  * The one-sample forward uses libm's tanh and exp; the batched forward and
- * the training passes use a vectorised tanh / sigmoid (lib/mlp_eigen.cpp)
+ * the training passes use a vectorised tanh / sigmoid (lib/mlp_simd.c)
  * accurate to ~1e-15 absolute, so the two agree to 1e-12 (in practice to a
- * few 1e-16). Training is deterministic: the same net, data and options
- * give bit-identical parameters (on one machine and build; an AVX2 / FMA
- * build rounds differently from the default SSE2 one).
+ * few 1e-16). The batched forward runs samples across AVX2 lanes when the
+ * CPU has AVX2 (chosen per handle at creation), summing in the order of
+ * the Eigen kernels of the default build, so its results are the same
+ * bits with or without AVX2. Training is deterministic: the same net, data
+ * and options give bit-identical parameters (on one build; a build with
+ * -mavx2 / -mfma rounds differently from the default SSE2 one).
  */
 #ifndef SSLRL_MLP_H
 #define SSLRL_MLP_H
@@ -87,8 +90,10 @@ const double *sslrl_mlp_params_const(const sslrl_mlp *m);
  * no allocation. Inputs are not checked for finiteness: a NaN input gives
  * a NaN output. Returns SSLRL_OK or SSLRL_EINVAL (a NULL pointer). */
 int sslrl_mlp_forward(sslrl_mlp *m, const double *x, double *y);
-/* n samples, X row-major n x sizes[0]; writes n outputs to y. Runs through
- * the Eigen shim; 1 <= n <= max_batch; no allocation (for any layer size).
+/* n samples, X row-major n x sizes[0]; writes n outputs to y. Runs the
+ * AVX2 forward where it can (above; two samples or more, layers of up to
+ * 64), else the Eigen shim; 1 <= n <= max_batch; no allocation (for any
+ * layer size).
  * Deterministic for a given n, but a sample's output may differ in the last
  * bit (~1e-16) between batch sizes (Eigen picks other product kernels, e.g.
  * for n = 1) and from sslrl_mlp_forward(): compare values across the two
