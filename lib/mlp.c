@@ -269,7 +269,19 @@ int sslrl_mlp_forward_batch(sslrl_mlp *m, const double *X, int n, double *y)
 {
     if (!m || !X || !y || n < 1 || n > m->max_batch)
         return SSLRL_EINVAL;
-    if (m->kernel == SSLRL__MLP_KERNEL_EIGEN || n == 1)
+    if (n == 1) {
+        /* As a pair of the same sample: the product kernels of a batch,
+         * not Eigen's matrix-vector ones, so the bits any batch gives it. */
+        const int nin = m->sizes[0];
+        double y2[2];
+        memcpy(m->one, X, (size_t)nin * sizeof *X);
+        memcpy(m->one + nin, X, (size_t)nin * sizeof *X);
+        int rc = m->kernel == SSLRL__MLP_KERNEL_EIGEN ? sslrl_mlp_eigen_forward(m, m->one, 2, y2)
+                                                      : sslrl__mlp_simd_forward(m, m->one, 2, y2, m->kernel);
+        y[0] = y2[0];
+        return rc;
+    }
+    if (m->kernel == SSLRL__MLP_KERNEL_EIGEN)
         return sslrl_mlp_eigen_forward(m, X, n, y);
     return sslrl__mlp_simd_forward(m, X, n, y, m->kernel);
 }

@@ -33,7 +33,7 @@ struct sslrl_mlp {
     double *scale;                      /* sizes[0] */
 
     /* forward scratch, allocated at create */
-    double *one;   /* 2 * max_width: one-sample ping-pong */
+    double *one;   /* 2 * max_width: one-sample ping-pong; the pair a one-sample batch runs as */
     double *xn;    /* sizes[0] * batch_pad: normalised batch input */
     double *hb[2]; /* max_width * batch_pad each: batch ping-pong */
 
@@ -55,7 +55,7 @@ struct sslrl_mlp {
 /* Kernels of the batched forward. EIGEN: the shim below (any shape).
  * AVX2: lib/mlp_simd.c, samples across SIMD lanes, bit-identical to the
  * Eigen one on the shapes sslrl__mlp_simd_ok() accepts, for two samples or
- * more (one sample goes to Eigen). */
+ * more (sslrl_mlp_forward_batch() runs one sample as a pair). */
 enum { SSLRL__MLP_KERNEL_EIGEN = 0, SSLRL__MLP_KERNEL_AVX2 = 1 };
 
 /* Whether every layer of m has a shape on which the SIMD forward sums as

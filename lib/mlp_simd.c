@@ -18,8 +18,8 @@
  *     two-double packets): z = b + ((even + odd) + tail), even and odd the
  *     sequential sums over the even and odd inputs of the first
  *     2*floor(d/2), the last input of an odd d added last.
- * That holds for n >= 2 samples. For one sample Eigen takes its
- * matrix-vector and inner products, for tiny products (rows + depth +
+ * That holds for n >= 2 samples (sslrl_mlp_forward_batch() runs one as a
+ * pair). For one sample Eigen takes its matrix-vector and inner products, for tiny products (rows + depth +
  * samples < 20) a coefficient-wise one, for the last two or three units
  * of a layer whose width is 2 or 3 modulo 4 (depth >= 8) two partial sums,
  * and it splits layers wider than 64: those stay with the Eigen forward
@@ -127,7 +127,8 @@ INLINE void act_impl(double *a, size_t n, int sigmoid)
  * S the batch rounded up to a multiple of BLOCK (padding lanes hold
  * whatever; nothing reads them back). */
 
-#define BLOCK (2 * LANES) /* samples per register block */
+#define BLOCK SSLRL__MLP_BLOCK /* samples per register block: two vectors */
+_Static_assert(SSLRL__MLP_BLOCK == 2 * LANES, "a register block is two vectors of samples");
 
 /* Rows r..r+1 (TWO) or r alone of z = b + W a, the sequential sum, for all S
  * samples; the accumulators are named so that they stay in registers. */

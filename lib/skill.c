@@ -63,7 +63,7 @@ int sslrl_skill_create(const sslrl_experiment *e, const sslrl_world_params *p, c
         int n = sslrl_mlp_n_layers(m), sizes[SSLRL_MLP_MAX_LAYERS];
         for (int i = 0; i < n; i++)
             sizes[i] = sslrl_mlp_size(m, i);
-        rc = sslrl_mlp_create(n, sizes, e->n_actions > 2 ? e->n_actions : 2, 0, &k->m);
+        rc = sslrl_mlp_create(n, sizes, e->n_actions, 0, &k->m);
         if (rc == SSLRL_OK)
             rc = sslrl_mlp_copy_params(k->m, m);
     }
@@ -93,14 +93,13 @@ const sslrl_state *sslrl_skill_next_states(const sslrl_skill *k) { return k->nex
 const double *sslrl_skill_q(const sslrl_skill *k) { return k->q; }
 
 /* The paths of the count (<= SSLRL__MAX_PATHS) translations first,
- * first + 9, ... from s over n substeps into path_xy / path_vxy (n + 1
- * places and velocities each); for the SSL robot also each translation's
- * place and velocity after its first step. */
-static void paths(sslrl_skill *k, const sslrl_state *s, int first, int count, int n)
+ * first + 9, ... from s over a whole (held) step into path_xy / path_vxy
+ * (one place and velocity per substep and after the last); for the SSL
+ * robot also each translation's place and velocity after its first step. */
+static void paths(sslrl_skill *k, const sslrl_state *s, int first, int count)
 {
-    const int n_first = sslrl_world_substeps(k->w);
+    const int n_first = sslrl_world_substeps(k->w), len = sslrl__world_step_substeps(k->w);
     const int ssl = k->p.robot_model == SSLRL_ROBOT_SSL;
-    const int len = ssl && n_first > n ? n_first : n;
     sslrl_command c[SSLRL__MAX_PATHS];
     double *xy[SSLRL__MAX_PATHS], *vxy[SSLRL__MAX_PATHS];
     for (int t = 0; t < count; t++) {
@@ -136,11 +135,9 @@ static int first_touch(const sslrl_skill *k, int n_run)
 
 /* Fills next[a] for the nine actions first..first+8 that share one
  * translation, from one physical state `base` reached after n substeps.
- * The SSL robot's pose comes from its translation, once (from the path when
- * it has n + 1 places: n_path), and the turning of each rate, once per
- * decision (k->turn_*). */
-static void fan_out(sslrl_skill *k, const sslrl_state *s, const sslrl_state *base, int first, int n,
-                    int n_path)
+ * The robot's place comes from the translation's path, and the SSL robot's
+ * turning of each rate once per decision (k->turn_*). */
+static void fan_out(sslrl_skill *k, const sslrl_state *s, const sslrl_state *base, int first, int n)
 {
     if (k->p.robot_model != SSLRL_ROBOT_SSL) {
         /* sslrl__finish_robot() of each rate: the translation's velocity,
@@ -160,15 +157,7 @@ static void fan_out(sslrl_skill *k, const sslrl_state *s, const sslrl_state *bas
         }
         return;
     }
-    double pos[2], vel[2];
-    if (n <= n_path) {
-        pos[0] = k->robot_xy[2 * n];
-        pos[1] = k->robot_xy[2 * n + 1];
-        vel[0] = k->robot_vxy[2 * n];
-        vel[1] = k->robot_vxy[2 * n + 1];
-    } else {
-        sslrl__ssl_translation(&k->p, s, &k->cmd[first], n, pos, vel);
-    }
+    const double *pos = &k->robot_xy[2 * n], *vel = &k->robot_vxy[2 * n];
     for (int j = 0; j < SSLRL_N_OMEGAS; j++) {
         sslrl_state *nx = &k->next[first + j];
         *nx = *base;
@@ -208,7 +197,7 @@ static int translation(sslrl_skill *k, const sslrl_state *s, int first, int t, c
     k->robot_vxy = k->path_vxy[t];
     const int m = first_touch(k, n_run);
     if (m < 0) {
-        fan_out(k, s, ghost, first, n_run, n_run);
+        fan_out(k, s, ghost, first, n_run);
         return 0;
     }
     if (m == 0 || k->cmd[first].kick) {
@@ -220,7 +209,7 @@ static int translation(sslrl_skill *k, const sslrl_state *s, int first, int t, c
     }
     sslrl_state rep;
     sslrl_world_get_state(k->w, &rep);
-    fan_out(k, s, &rep, first, sslrl__world_last_substeps(k->w), n_run);
+    fan_out(k, s, &rep, first, sslrl__world_last_substeps(k->w));
     return 1;
 }
 
@@ -419,7 +408,7 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
             rollouts += paper_kick(k, s, n_moving);
         }
     } else {
-        paths(k, s, n_moving, 1, n_run);
+        paths(k, s, n_moving, 1);
         rollouts += translation(k, s, n_moving, 0, &ghost, n_run); /* turning in place */
     }
 
@@ -428,7 +417,7 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
     const int batch = SSLRL__MAX_PATHS * SSLRL_N_OMEGAS;
     for (int first = 0; first < n_moving; first += batch) {
         const int count = (n_moving - first < batch ? n_moving - first : batch) / SSLRL_N_OMEGAS;
-        paths(k, s, first, count, n_run);
+        paths(k, s, first, count);
         for (int t = 0; t < count; t++)
             rollouts += translation(k, s, first + t * SSLRL_N_OMEGAS, t, &ghost, n_run);
     }
@@ -450,11 +439,7 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
             sslrl__experiment_features(e, &k->p, &k->next[k->idx[i]], &k->fc, &k->X[n_net * nf]);
             k->net_of[n_net++] = i;
         }
-    if (n_net == 1) { /* as a pair: the bits a batch gives it */
-        memcpy(&k->X[nf], k->X, (size_t)nf * sizeof *k->X);
-        k->net_of[1] = k->net_of[0];
-    }
-    if (n_net > 0 && sslrl_mlp_forward_batch(k->m, k->X, n_net > 1 ? n_net : 2, k->y) != SSLRL_OK)
+    if (n_net > 0 && sslrl_mlp_forward_batch(k->m, k->X, n_net, k->y) != SSLRL_OK)
         return SSLRL_EINVAL;
     const double step_cost = e->hold * sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
     for (int i = 0; i < n_live; i++)

@@ -1029,6 +1029,27 @@ static void test_rt_priority(void **state)
     fx_expect_same_decision(f, 3, &s, &rp);
 }
 
+/* Runs examples/dmm_example.py with the bindings in DIR/py and ARGS against
+ * the fixture's server; its output into text. Returns system()'s status. */
+static int run_example(const fixture *f, const char *py, const char *args, char *text, size_t n)
+{
+    char cmd[1024], out[256];
+    snprintf(out, sizeof out, "%s/python.out", f->dir);
+    snprintf(cmd, sizeof cmd,
+             "PYTHONPATH=%s/py %s examples/dmm_example.py --request-url '%s' --reply-url '%s' "
+             "%s >%s 2>&1",
+             f->dir, py, f->rq_url, f->rp_url, args, out);
+    int rc = system(cmd);
+    text[0] = 0;
+    FILE *fp = fopen(out, "r");
+    if (fp) {
+        size_t got = fread(text, 1, n - 1, fp);
+        text[got] = 0;
+        fclose(fp);
+    }
+    return rc;
+}
+
 /* examples/dmm_example.py, with bindings lcm-gen -p makes from the lcm/ files,
  * sends one robot's state and prints the command; then chooses a shooter
  * of two robots by their values. */
@@ -1046,21 +1067,12 @@ static void test_python_dmm_example(void **state)
         fail_msg("%s is missing: `make venv` (or make test) makes it", py);
     fx_write_all_weights(f, 800);
     fx_start_server(f, NULL);
-    char cmd[1024], out[256];
-    snprintf(out, sizeof out, "%s/python.out", f->dir);
-    snprintf(cmd, sizeof cmd,
-             "mkdir -p %s/py && lcm-gen -p --ppath %s/py lcm/*.lcm >/dev/null && "
-             "PYTHONPATH=%s/py %s examples/dmm_example.py --request-url '%s' "
-             "--reply-url '%s' --skill 3 --robot 5 >%s 2>&1",
-             f->dir, f->dir, f->dir, py, f->rq_url, f->rp_url, out);
-    int rc = system(cmd);
-    char text[4096] = "";
-    FILE *fp = fopen(out, "r");
-    if (fp) {
-        size_t n = fread(text, 1, sizeof text - 1, fp);
-        text[n] = 0;
-        fclose(fp);
-    }
+    char cmd[1024], text[4096];
+    snprintf(cmd, sizeof cmd, "mkdir -p %s/py && lcm-gen -p --ppath %s/py lcm/*.lcm >/dev/null",
+             f->dir, f->dir);
+    if (system(cmd) != 0)
+        fail_msg("lcm-gen -p failed: %s", cmd);
+    int rc = run_example(f, py, "--skill 3 --robot 5", text, sizeof text);
     if (rc != 0)
         fail_msg("dmm_example.py failed (%d):\n%s", rc, text);
     assert_non_null(strstr(text, "status 0 (ok)"));
@@ -1070,17 +1082,7 @@ static void test_python_dmm_example(void **state)
     /* --choose-shooter: robot 1, at the ball facing the goal, has the kick
      * the lookahead follows into the goal (value 0, known dynamics, whatever
      * the net); robot 0, half a metre away, cannot do better than a step. */
-    snprintf(cmd, sizeof cmd,
-             "PYTHONPATH=%s/py %s examples/dmm_example.py --request-url '%s' "
-             "--reply-url '%s' --skill 1 --choose-shooter >%s 2>&1",
-             f->dir, py, f->rq_url, f->rp_url, out);
-    rc = system(cmd);
-    text[0] = 0;
-    if ((fp = fopen(out, "r"))) {
-        size_t n = fread(text, 1, sizeof text - 1, fp);
-        text[n] = 0;
-        fclose(fp);
-    }
+    rc = run_example(f, py, "--skill 1 --choose-shooter", text, sizeof text);
     if (rc != 0)
         fail_msg("dmm_example.py --choose-shooter failed (%d):\n%s", rc, text);
     assert_non_null(strstr(text, "robot 1: predicted cost-to-go 0.0000, kick yes"));

@@ -94,10 +94,11 @@ int sslrl_mlp_forward(sslrl_mlp *m, const double *x, double *y);
  * AVX2 forward where it can (above; two samples or more, layers of up to
  * 64), else the Eigen shim; 1 <= n <= max_batch; no allocation (for any
  * layer size).
+ * One sample is evaluated as a pair of itself (the products of a batch).
  * Deterministic for a given n, but a sample's output may differ in the last
- * bit (~1e-16) between batch sizes (Eigen picks other product kernels, e.g.
- * for n = 1) and from sslrl_mlp_forward(): compare values across the two
- * with a tolerance, not bit for bit. As above, non-finite inputs give
+ * bit (~1e-16) between batch sizes on shapes the AVX2 forward does not take
+ * (Eigen picks other product kernels) and from sslrl_mlp_forward(): compare
+ * values across the two with a tolerance, not bit for bit. As above, non-finite inputs give
  * non-finite outputs. Returns SSLRL_OK or SSLRL_EINVAL. */
 int sslrl_mlp_forward_batch(sslrl_mlp *m, const double *X, int n, double *y);
 
