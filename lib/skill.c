@@ -289,7 +289,7 @@ static int ssl_kicks(sslrl_skill *k, const sslrl_state *s, int n_moving)
         m += sslrl__world_last_substeps(k->w);
         sslrl_world_get_state(k->w, &fin);
     }
-    double reach = k->p.robot_radius + k->p.ball_radius;
+    double reach = sslrl__body_reach(&k->p);
     if (!fin.kicked || sslrl__world_min_gap2(k->w) < reach * reach) {
         for (int j = 0; j < SSLRL_N_OMEGAS; j++)
             rollout(k, s, n_moving + j);

@@ -53,6 +53,9 @@ static const dfield world_doubles[] = {
 static const dfield robot_doubles[] = {
     WD(robot_accel), WD(robot_alpha), WD(kicker_distance), WD(kick_zone), WD(kick_speed),
     WD(kick_damp), WD(ball_slide_decel), WD(ball_spin_gain), WD(ball_drag), WD(robot_friction),
+    /* Version 3: the SSL body as the ball meets it. */
+    WD(capture_distance), WD(wheel_front_angle), WD(wheel_back_angle), WD(wheel_half_chord),
+    WD(wheel_thickness), WD(wheel_friction),
 };
 #undef WD
 #define N_OF(a) (sizeof(a) / sizeof((a)[0]))
@@ -62,7 +65,7 @@ static const dfield robot_doubles[] = {
 _Static_assert(sizeof(sslrl_field) == 11 * sizeof(double),
                "sslrl_field changed: update lib/weights.c and docs/WEIGHTS.md");
 _Static_assert(sizeof(sslrl_world_params) == sizeof(sslrl_field) + 18 * sizeof(double) + 8 +
-                   10 * sizeof(double),
+                   16 * sizeof(double),
                "sslrl_world_params changed: update lib/weights.c and docs/WEIGHTS.md");
 _Static_assert(sizeof(sslrl_train_meta) == 96,
                "sslrl_train_meta changed: update lib/weights.c and docs/WEIGHTS.md");
@@ -80,7 +83,7 @@ _Static_assert(sizeof(sslrl_train_meta) == 96,
 #define OFF_META (OFF_WORLD + WORLD_BYTES)
 #define OFF_LAYERS (OFF_META + META_BYTES)
 #define FIXED_BYTES (OFF_LAYERS + 4)
-_Static_assert(FIXED_BYTES == 424, "header layout changed: update docs/WEIGHTS.md");
+_Static_assert(FIXED_BYTES == 472, "header layout changed: update docs/WEIGHTS.md");
 
 /* ---- CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320) ---------------- */
 

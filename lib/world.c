@@ -28,6 +28,7 @@
 #define SSL_BALL_DRAG 0.81
 #define SSL_ROBOT_FRICTION 0.8
 #define SSL_ROBOT_RESTITUTION 0.16
+#define SSL_WHEEL_FRICTION 0.5
 
 struct sslrl_world {
     sslrl_world_params p;
@@ -262,6 +263,16 @@ void sslrl_world_params_init(sslrl_world_params *p, sslrl_field_preset preset, s
     p->ball_drag = SSL_BALL_DRAG;
     p->robot_friction = SSL_ROBOT_FRICTION;
     p->robot_restitution = SSL_ROBOT_RESTITUTION;
+    /* The body under the ball's top (docs/MODEL.md): grSim's chassis
+     * passes over the ball; its hidden sphere of radius CenterFromKicker
+     * (0.073 m, centre 0.0935 m high) meets the ball's (0.0215 m, centre
+     * 0.0215 m high) at this horizontal distance. */
+    p->capture_distance = sqrt(0.0945 * 0.0945 - 0.072 * 0.072);
+    p->wheel_front_angle = M_PI / 3;     /* Parsian Wheel1Angle 60, Wheel4Angle 300 */
+    p->wheel_back_angle = 3 * M_PI / 4;  /* Wheel2Angle 135, Wheel3Angle 225 */
+    p->wheel_half_chord = sqrt(0.027 * 0.027 - 0.0055 * 0.0055); /* WheelRadius 0.027 at 0.0215 m */
+    p->wheel_thickness = 0.005;          /* WheelThickness */
+    p->wheel_friction = SSL_WHEEL_FRICTION;
 }
 
 void sslrl_world_params_default(sslrl_world_params *p, sslrl_field_preset preset)
@@ -348,6 +359,12 @@ static const param_bound param_bounds[] = {
     PBM(ball_spin_gain, 0.1, 10.0, "", SSLRL_ROBOT_SSL),
     PBM(ball_drag, 0.0, 10.0, "1/s", SSLRL_ROBOT_SSL),
     PBM(robot_friction, 0.0, 5.0, "", SSLRL_ROBOT_SSL),
+    PBM(capture_distance, 0.01, 0.3, "m", SSLRL_ROBOT_SSL),
+    PBM(wheel_front_angle, 0.1, 3.0, "rad", SSLRL_ROBOT_SSL),
+    PBM(wheel_back_angle, 0.1, 3.0, "rad", SSLRL_ROBOT_SSL),
+    PBM(wheel_half_chord, 0.0, 0.1, "m", SSLRL_ROBOT_SSL),
+    PBM(wheel_thickness, 0.001, 0.05, "m", SSLRL_ROBOT_SSL),
+    PBM(wheel_friction, 0.0, 5.0, "", SSLRL_ROBOT_SSL),
 };
 #undef PB
 #undef PBS
@@ -432,6 +449,19 @@ static int check_relations(const sslrl_world_params *p, char *why, size_t n)
         if (p->kick_speed > p->ball_max_speed) {
             sslrl__say(why, n, "kick_speed = %g m/s: at most ball_max_speed = %g m/s", p->kick_speed,
                 p->ball_max_speed);
+            return SSLRL_EINVAL;
+        }
+        if (p->capture_distance >= p->kicker_distance + p->ball_radius) {
+            sslrl__say(why, n, "capture_distance = %g m: must be less than kicker_distance + "
+                "ball_radius = %g m (a ball under the body lies behind the plate)",
+                p->capture_distance, p->kicker_distance + p->ball_radius);
+            return SSLRL_EINVAL;
+        }
+        if (p->wheel_front_angle >= p->wheel_back_angle || p->wheel_thickness >= p->robot_radius) {
+            sslrl__say(why, n, "wheel_front_angle = %g rad, wheel_back_angle = %g rad, "
+                "wheel_thickness = %g m: the front wheels must come before the back ones, and a "
+                "wheel must be thinner than robot_radius = %g m", p->wheel_front_angle,
+                p->wheel_back_angle, p->wheel_thickness, p->robot_radius);
             return SSLRL_EINVAL;
         }
     }
@@ -1034,69 +1064,108 @@ static void ball_checks(const sslrl_world_params *p, sslrl_state *s, int hit_kee
         s->outcome = o;
 }
 
-/* The SSL robot's contact with the ball. The body is a cylinder of
- * robot_radius cut flat at kicker_distance in front, standing at `at`
- * (whose heading is the decision step's first: the body's orientation is
- * sampled once a step, like the kick, so turning within a step moves no
- * ball and every turning rate of a translation shares one rollout) and
- * moving at the translation velocity rv. Adds an ODE contact when the ball
- * overlaps the body and is not already moving away from it (a separating
- * contact pushes nothing); returns 1 if it did. */
+/* One touch of the ball (a circle of radius r in the ground plane, its
+ * centre at (bx, by) in the robot's frame) with a box of the SSL body
+ * centred at (cx, cy), its own x axis along (ca, sa), half sides hx, hy:
+ * the outward normal (robot frame) and depth. Returns 1 if they overlap. */
+static int touch_box(double bx, double by, double r, double cx, double cy, double ca, double sa,
+                     double hx, double hy, double n[2], double *depth)
+{
+    double u = (bx - cx) * ca + (by - cy) * sa, v = -(bx - cx) * sa + (by - cy) * ca;
+    double nu, nv;
+    if (fabs(u) <= hx && fabs(v) <= hy) { /* the centre inside: out the nearer side */
+        if (hx - fabs(u) <= hy - fabs(v)) {
+            nu = u >= 0 ? 1 : -1;
+            nv = 0;
+            *depth = r + hx - fabs(u);
+        } else {
+            nu = 0;
+            nv = v >= 0 ? 1 : -1;
+            *depth = r + hy - fabs(v);
+        }
+    } else {
+        double eu = u - fmax(-hx, fmin(hx, u)), ev = v - fmax(-hy, fmin(hy, v));
+        double d = sqrt(eu * eu + ev * ev);
+        if (d >= r)
+            return 0;
+        nu = eu / d;
+        nv = ev / d;
+        *depth = r - d;
+    }
+    n[0] = nu * ca - nv * sa;
+    n[1] = nu * sa + nv * ca;
+    return 1;
+}
+
+/* The SSL robot's contact with the ball: grSim's body as a ball meets it
+ * (docs/MODEL.md). The chassis passes over the ball; what it meets is the
+ * kicker plate (its front face at kicker_distance; the box reaches back to
+ * the centre, where no ball can get), four wheels (thin boxes whose outer
+ * faces stand at robot_radius) and, between the wheels, the underside,
+ * where a ball stops at capture_distance from the centre. The body stands
+ * at `at`, whose heading is the decision step's first (the body's
+ * orientation is sampled once a step, like the kick, so turning within a
+ * step moves no ball and every turning rate of a translation shares one
+ * rollout), and moves at the translation velocity rv. Adds an ODE contact
+ * for every part the ball overlaps and is not already leaving (a
+ * separating contact pushes nothing); returns how many. */
 static int ssl_robot_contact(sslrl_world *w, const double at[3], const double rv[2])
 {
     const sslrl_world_params *p = &w->p;
-    const double *ball = w->s.ball;
-    double dx = ball[0] - at[0], dy = ball[1] - at[1], d2 = dx * dx + dy * dy;
-    double R = p->robot_radius, reach = R + p->ball_radius;
-    if (d2 >= reach * reach || d2 <= 0)
+    const double *ball = w->s.ball, r = p->ball_radius;
+    double dx = ball[0] - at[0], dy = ball[1] - at[1];
+    double reach = sslrl__body_reach(p);
+    if (dx * dx + dy * dy >= reach * reach)
         return 0;
-    double d = sqrt(d2), c = cos(at[2]), sn = sin(at[2]);
-    double lx = dx * c + dy * sn, ly = -dx * sn + dy * c, F = p->kicker_distance;
-    double n[2], depth;
-    if (R * lx <= F * d) { /* the round part */
-        n[0] = dx / d;
-        n[1] = dy / d;
-        depth = reach - d;
-    } else { /* the flat front, or one of its corners */
-        double half = sqrt(R * R - F * F), nx, ny, dist;
-        if (lx >= F && fabs(ly) <= half) {
-            nx = 1;
-            ny = 0;
-            dist = lx - F;
-        } else {
-            double cy = ly >= 0 ? half : -half, ex = lx - F, ey = ly - cy;
-            dist = sqrt(ex * ex + ey * ey);
-            if (dist <= 0)
-                return 0;
-            nx = ex / dist;
-            ny = ey / dist;
-        }
-        if (dist >= p->ball_radius)
-            return 0;
-        n[0] = nx * c - ny * sn;
-        n[1] = nx * sn + ny * c;
-        depth = p->ball_radius - dist;
+    double c = cos(at[2]), sn = sin(at[2]);
+    double bx = dx * c + dy * sn, by = -dx * sn + dy * c;
+    double n[6][2], depth[6], mu[6];
+    int k = 0;
+    double F = p->kicker_distance;
+    if (touch_box(bx, by, r, F / 2, 0, 1, 0, F / 2, p->kicker_half_width, n[k], &depth[k]))
+        mu[k++] = p->robot_friction;
+    const double wheel[4] = {p->wheel_front_angle, -p->wheel_front_angle, p->wheel_back_angle,
+                             -p->wheel_back_angle};
+    const double wc = p->robot_radius - p->wheel_thickness / 2;
+    for (int i = 0; i < 4; i++) {
+        double ca = cos(wheel[i]), sa = sin(wheel[i]);
+        if (touch_box(bx, by, r, wc * ca, wc * sa, ca, sa, p->wheel_thickness / 2,
+                      p->wheel_half_chord, n[k], &depth[k]))
+            mu[k++] = p->wheel_friction;
     }
-    if ((ball[2] - rv[0]) * n[0] + (ball[3] - rv[1]) * n[1] > 0)
-        return 0;
-    dBodySetLinearVel(w->robot, rv[0], rv[1], 0);
-    dContact ct;
-    memset(&ct, 0, sizeof ct);
-    ct.geom.pos[0] = ball[0] - n[0] * p->ball_radius;
-    ct.geom.pos[1] = ball[1] - n[1] * p->ball_radius;
-    ct.geom.pos[2] = p->ball_radius;
-    ct.geom.normal[0] = n[0];
-    ct.geom.normal[1] = n[1];
-    ct.geom.depth = depth;
-    ct.geom.g1 = w->gball;
-    ct.geom.g2 = w->grobot;
-    ct.surface.mode = dContactBounce | dContactApprox1;
-    ct.surface.mu = p->robot_friction;
-    ct.surface.bounce = p->robot_restitution;
-    ct.surface.bounce_vel = 0.01;
-    dJointID j = dJointCreateContact(w->world, w->contacts, &ct);
-    dJointAttach(j, w->ball, w->robot);
-    return 1;
+    double d = sqrt(bx * bx + by * by);
+    if (d < p->capture_distance && d > 0) {
+        n[k][0] = bx / d;
+        n[k][1] = by / d;
+        depth[k] = p->capture_distance - d;
+        mu[k++] = p->wheel_friction;
+    }
+    int made = 0;
+    for (int i = 0; i < k; i++) {
+        double nx = n[i][0] * c - n[i][1] * sn, ny = n[i][0] * sn + n[i][1] * c;
+        if ((ball[2] - rv[0]) * nx + (ball[3] - rv[1]) * ny > 0)
+            continue;
+        if (made == 0)
+            dBodySetLinearVel(w->robot, rv[0], rv[1], 0);
+        dContact ct;
+        memset(&ct, 0, sizeof ct);
+        ct.geom.pos[0] = ball[0] - nx * r;
+        ct.geom.pos[1] = ball[1] - ny * r;
+        ct.geom.pos[2] = r;
+        ct.geom.normal[0] = nx;
+        ct.geom.normal[1] = ny;
+        ct.geom.depth = depth[i];
+        ct.geom.g1 = w->gball;
+        ct.geom.g2 = w->grobot;
+        ct.surface.mode = dContactBounce | dContactApprox1;
+        ct.surface.mu = mu[i];
+        ct.surface.bounce = p->robot_restitution;
+        ct.surface.bounce_vel = 0.01;
+        dJointID j = dJointCreateContact(w->world, w->contacts, &ct);
+        dJointAttach(j, w->ball, w->robot);
+        made++;
+    }
+    return made;
 }
 
 /* The SSL ball's own velocity change over one substep (ground friction and
@@ -1157,7 +1226,7 @@ static void paper_ball_friction(sslrl_world *w, int kicking)
 /* Is the ball close enough to (x, y) that a robot body there may touch it? */
 static int near_body(const sslrl_world_params *p, const double *ball, double x, double y)
 {
-    double dx = ball[0] - x, dy = ball[1] - y, r = p->robot_radius + p->ball_radius + 0.05;
+    double dx = ball[0] - x, dy = ball[1] - y, r = sslrl__body_reach(p) + 0.05;
     return dx * dx + dy * dy < r * r;
 }
 
@@ -1396,9 +1465,19 @@ int sslrl__world_step_ghost_states(sslrl_world *w, const sslrl_command *c, doubl
     return SSLRL_OK;
 }
 
+double sslrl__body_reach(const sslrl_world_params *p)
+{
+    double e = p->robot_radius;
+    if (p->robot_model == SSLRL_ROBOT_SSL) {
+        e = fmax(e, hypot(p->robot_radius, p->wheel_half_chord));
+        e = fmax(e, hypot(p->kicker_distance, p->kicker_half_width));
+    }
+    return e + p->ball_radius;
+}
+
 double sslrl__touch_distance(const sslrl_world_params *p)
 {
-    return p->robot_radius + p->ball_radius + TOUCH_MARGIN;
+    return sslrl__body_reach(p) + TOUCH_MARGIN;
 }
 
 int sslrl__world_last_substeps(const sslrl_world *w) { return w->last_n; }

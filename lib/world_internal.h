@@ -53,8 +53,11 @@ int sslrl__world_step_ghost_states(sslrl_world *w, const sslrl_command *c, doubl
  * SSLRL_OK or SSLRL_EINVAL (a kick, k0 out of range, a terminal state). */
 int sslrl__world_step_resume(sslrl_world *w, const sslrl_state *from, const sslrl_command *c, int k0,
                              const sslrl_state *at, const double pos[2], const double vel[2]);
-/* Centre distance below which the agent may touch the ball (contact
- * distance plus a safety margin). */
+/* Centre distance below which a ball may overlap the agent's body: its
+ * farthest point from the centre plus the ball's radius. */
+double sslrl__body_reach(const sslrl_world_params *p);
+/* Centre distance below which the agent may touch the ball (body reach
+ * plus a safety margin). */
 double sslrl__touch_distance(const sslrl_world_params *p);
 
 /* The rounded defense area's border point of sslrl_field_defense_border()

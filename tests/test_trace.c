@@ -52,6 +52,26 @@ static void test_ssl_model_predicts_grsim(void **state)
     assert_true(e.heading_median <= 0.02);
 }
 
+/* Pushing the ball with the side or the back (sslrl-grsim-record --kind
+ * 6): grSim's ball passes between the wheels and under the chassis, so a
+ * body that is round all the way (the SSL model before version 3 of the
+ * weights file: ball p90 54 mm here) bats it away at twice the robot's
+ * speed where grSim carries it. */
+static void test_ssl_model_side_push(void **state)
+{
+    (void)state;
+    trace_errors e;
+    replay("grsim_side.csv", SSLRL_ROBOT_SSL, &e);
+    print_message("ssl model, side pushes, %d steps: ball %.1f / %.1f / %.1f mm\n", e.n,
+                  1e3 * e.ball_median, 1e3 * e.ball_p90, 1e3 * e.ball_max);
+    assert_true(e.n >= 300);
+    assert_true(e.n_ball_moving >= 250);
+    assert_true(e.robot_median <= 0.005 && e.robot_p90 <= 0.015);
+    assert_true(e.ball_median <= 0.005);
+    assert_true(e.ball_p90 <= 0.015);
+    assert_true(e.ball_max <= 0.05);
+}
+
 /* The fit trace holds too, and the paper model does not: the test can
  * tell a robot that is not grSim's. */
 static void test_paper_model_does_not(void **state)
@@ -272,6 +292,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_ssl_model_predicts_grsim),
+        cmocka_unit_test(test_ssl_model_side_push),
         cmocka_unit_test(test_paper_model_does_not),
         cmocka_unit_test(test_trace_errors),
         cmocka_unit_test(test_vision_decode),

@@ -29,10 +29,10 @@ enum {
     OFF_EXPERIMENT = 12,
     OFF_WORLD = 16,
     OFF_SHAPE = 16 + 6 * 8,
-    OFF_ROBOT = 244, /* version 2: the robot model, then its 10 doubles */
-    OFF_META = 328,
-    OFF_LAYERS = 420,
-    OFF_SIZES = 424
+    OFF_ROBOT = 244, /* version 2: the robot model, then its 10 doubles; version 3: 6 more */
+    OFF_META = 376,
+    OFF_LAYERS = 468,
+    OFF_SIZES = 472
 };
 
 typedef struct {
@@ -111,8 +111,11 @@ static void fill_meta(sslrl_weights_meta *m, int experiment)
     /* the ssl model's parameters, carried by a paper-model world too */
     double *r[] = {&w->robot_accel, &w->robot_alpha, &w->kicker_distance, &w->kick_zone,
                    &w->kick_speed, &w->kick_damp, &w->ball_slide_decel, &w->ball_spin_gain,
-                   &w->ball_drag, &w->robot_friction};
-    const double sevenths[] = {16.1, 231.0, 0.52, 0.22, 39.0, 1.4, 60.0, 17.5, 5.7, 5.6};
+                   &w->ball_drag, &w->robot_friction, &w->capture_distance,
+                   &w->wheel_front_angle, &w->wheel_back_angle, &w->wheel_half_chord,
+                   &w->wheel_thickness, &w->wheel_friction};
+    const double sevenths[] = {16.1, 231.0, 0.52, 0.22, 39.0, 1.4, 60.0, 17.5, 5.7, 5.6,
+                               0.21, 7.7, 16.1, 0.14, 0.028, 2.8};
     for (size_t i = 0; i < sizeof r / sizeof r[0]; i++)
         *r[i] = sevenths[i] / 7.0;
     w->robot_model = SSLRL_ROBOT_PAPER;
@@ -330,7 +333,7 @@ static uint8_t *saved_file(const char *path, size_t *len)
     assert_int_equal(np, 8 * ((size_t)nf(3) + 1) + 6 * 9 + 7);
     sslrl_mlp_destroy(m);
     uint8_t *b = read_all(path, len);
-    /* 424 header + 4 sizes + offsets + scales + params + CRC */
+    /* 472 header + 4 sizes + offsets + scales + params + CRC */
     assert_int_equal(*len, off_params() + 8 * np + 4);
     return b;
 }
@@ -439,8 +442,8 @@ static void test_layout(void **state)
     size_t len;
     uint8_t *b = saved_file(f->path, &len);
     assert_memory_equal(b, "SSLRLWTS", 8);
-    const uint8_t v2[4] = {2, 0, 0, 0}, e3[4] = {3, 0, 0, 0}, l4[4] = {4, 0, 0, 0};
-    assert_memory_equal(b + OFF_VERSION, v2, 4);
+    const uint8_t v3[4] = {3, 0, 0, 0}, e3[4] = {3, 0, 0, 0}, l4[4] = {4, 0, 0, 0};
+    assert_memory_equal(b + OFF_VERSION, v3, 4);
     assert_memory_equal(b + OFF_EXPERIMENT, e3, 4);
     assert_memory_equal(b + OFF_LAYERS, l4, 4);
     const uint8_t rect[4] = {1, 0, 0, 0}, s8[4] = {8, 0, 0, 0};
@@ -473,11 +476,13 @@ static void test_layout(void **state)
         assert_true(same_bits(get_f64_at(b, OFF_SHAPE + 4 + 8 * (size_t)i), field_b[i]));
     for (int i = 0; i < 18; i++)
         assert_true(same_bits(get_f64_at(b, OFF_WORLD + 84 + 8 * (size_t)i), world[i]));
-    const double robot[10] = {w->robot_accel, w->robot_alpha, w->kicker_distance, w->kick_zone,
+    const double robot[16] = {w->robot_accel, w->robot_alpha, w->kicker_distance, w->kick_zone,
                               w->kick_speed, w->kick_damp, w->ball_slide_decel,
-                              w->ball_spin_gain, w->ball_drag, w->robot_friction};
+                              w->ball_spin_gain, w->ball_drag, w->robot_friction,
+                              w->capture_distance, w->wheel_front_angle, w->wheel_back_angle,
+                              w->wheel_half_chord, w->wheel_thickness, w->wheel_friction};
     assert_int_equal(get_u32_at(b, OFF_ROBOT), SSLRL_ROBOT_PAPER);
-    for (int i = 0; i < 10; i++)
+    for (int i = 0; i < 16; i++)
         assert_true(same_bits(get_f64_at(b, OFF_ROBOT + 4 + 8 * (size_t)i), robot[i]));
     assert_int_equal(get_u32_at(b, OFF_META + 8), 65);
     assert_int_equal(get_u32_at(b, OFF_META + 12), 300);
@@ -594,7 +599,7 @@ static void test_truncated(void **state)
     fixture *f = *state;
     size_t len;
     uint8_t *b = saved_file(f->path, &len);
-    const size_t cuts[] = {0, 4, 7, 8, 11, 12, 100, 243, 299, 339, 340, 342, 356, 370, 423, 424, 427,
+    const size_t cuts[] = {0, 4, 7, 8, 11, 12, 100, 243, 299, 339, 340, 342, 356, 370, 423, 424, 427, 471, 472, 475,
                            off_params(), off_params() + 300, len - 5, len - 4, len - 1};
     for (size_t i = 0; i < sizeof cuts / sizeof cuts[0]; i++) {
         write_all(f->path, b, cuts[i]);
@@ -646,14 +651,15 @@ static void test_version(void **state)
     fixture *f = *state;
     size_t len;
     uint8_t *b = saved_file(f->path, &len);
-    const uint32_t versions[] = {1, 3, 0, 0xFFFFFFFFu}; /* 1: before the robot model */
-    for (size_t i = 0; i < 4; i++) {
+    /* 1: before the robot model; 2: before the SSL body */
+    const uint32_t versions[] = {1, 2, 4, 0, 0xFFFFFFFFu};
+    for (size_t i = 0; i < 5; i++) {
         put_u32_at(b, OFF_VERSION, versions[i]);
         sslrl_test_fix_crc(b, len); /* only the version is wrong */
         write_all(f->path, b, len);
         expect_load(f->path, 3, SSLRL_EVERSION, "version");
     }
-    /* a version-3 file is refused by its version even if it is shorter */
+    /* a version-4 file is refused by its version even if it is shorter */
     write_all(f->path, b, 40);
     expect_load(f->path, 3, SSLRL_EVERSION, "version");
     free(b);

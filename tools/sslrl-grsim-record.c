@@ -3,8 +3,13 @@
  * every 50 ms decision: the traces the SSL robot model is checked against
  * (tests/test_trace.c, docs/MODEL.md).
  *
- *   sslrl-grsim-record [--field divb] [--seed N] [--segments N] -o trace.csv
- *                      [--packets vision.bin]
+ *   sslrl-grsim-record [--field divb] [--seed N] [--segments N] [--kind K]
+ *                      [--packets vision.bin] -o trace.csv
+ *
+ * Segments take the seven kinds in turn (0 driving and turning, 1 braking,
+ * 2 pushing the ball on the kicker, 3 kicking it, 4 a rolling ball beside a
+ * driving robot, 5 approaching a still ball and kicking, 6 pushing the ball
+ * with the side or the back), or only kind K.
  *
  * Run it inside the network namespace grSim runs in (tools/grsim-run).
  */
@@ -22,6 +27,7 @@
 
 #define FRAMES_PER_DECISION 3 /* 3 x 1/60 s = one 50 ms decision */
 #define SETTLE_FRAMES 12
+#define SEGMENT_KINDS 7
 
 typedef struct rec {
     grsim_link link;
@@ -104,7 +110,7 @@ static int segment(rec *r, int seg, int kind)
     static const double speeds[] = {0, 0.5, 1.0, 2.0};
     static const double omegas[] = {0, M_PI / 8, -M_PI / 8, M_PI / 4, -M_PI / 4, M_PI / 2, -M_PI / 2,
                                     M_PI, -M_PI};
-    double robot[3], ball[4] = {0, 0, 0, 0};
+    double robot[3], ball[4] = {0, 0, 0, 0}, side = 0;
     random_robot(r, robot);
     double c = cos(robot[2]), s = sin(robot[2]);
     const double front = 0.103; /* the ball resting on the kicker plate */
@@ -125,7 +131,12 @@ static int segment(rec *r, int seg, int kind)
         ball[0] = robot[0] + front * c;
         ball[1] = robot[1] + front * s;
         break;
-    default: /* approaching a still ball from 0.3-0.6 m */
+    case 6: /* pushing the ball with the side or the back */
+        side = sslrl_rng_range(&r->rng, 0.7, 2 * M_PI - 0.7);
+        ball[0] = robot[0] + 0.114 * cos(robot[2] + side);
+        ball[1] = robot[1] + 0.114 * sin(robot[2] + side);
+        break;
+    case 5: /* approaching a still ball from 0.3-0.6 m */
         ball[0] = robot[0] + sslrl_rng_range(&r->rng, 0.3, 0.6) * c;
         ball[1] = robot[1] + sslrl_rng_range(&r->rng, 0.3, 0.6) * s;
         break;
@@ -170,7 +181,12 @@ static int segment(rec *r, int seg, int kind)
             theta = sslrl_rng_range(&r->rng, -M_PI, M_PI);
             v = pick(&r->rng, speeds, 3);
             break;
-        default:
+        case 6: /* towards the ball's side, pressing it or sweeping past */
+            theta = sslrl_wrap_angle(side + sslrl_rng_range(&r->rng, -1.0, 1.0));
+            v = pick(&r->rng, speeds + 1, 2);
+            om = step % 4 == 3 ? pick(&r->rng, omegas, 5) : 0;
+            break;
+        case 5:
             theta = sslrl_rng_range(&r->rng, -0.3, 0.3);
             v = pick(&r->rng, speeds + 1, 3);
             om = pick(&r->rng, omegas, 5);
@@ -193,22 +209,23 @@ static int segment(rec *r, int seg, int kind)
 int main(int argc, char **argv)
 {
     const char *out = NULL, *packets = NULL, *field = "divb";
-    long segments = 24;
+    long segments = 28, only = -1;
     uint64_t seed = 1;
     static const struct option opts[] = {
         {"field", 1, 0, 'f'}, {"seed", 1, 0, 's'}, {"segments", 1, 0, 'n'},
-        {"packets", 1, 0, 'p'}, {"output", 1, 0, 'o'}, {"help", 0, 0, 'h'}, {0, 0, 0, 0},
+        {"kind", 1, 0, 'k'}, {"packets", 1, 0, 'p'}, {"output", 1, 0, 'o'}, {"help", 0, 0, 'h'}, {0, 0, 0, 0},
     };
     int o;
-    while ((o = getopt_long(argc, argv, "f:s:n:p:o:h", opts, NULL)) != -1) {
+    while ((o = getopt_long(argc, argv, "f:s:n:k:p:o:h", opts, NULL)) != -1) {
         if (o == 'f') field = optarg;
         else if (o == 's' && tool_u64("--seed", optarg, &seed) == 0) continue;
         else if (o == 'n' && tool_int("--segments", optarg, 1, 10000, &segments) == 0) continue;
+        else if (o == 'k' && tool_int("--kind", optarg, 0, SEGMENT_KINDS - 1, &only) == 0) continue;
         else if (o == 'p') packets = optarg;
         else if (o == 'o') out = optarg;
         else {
             fprintf(stderr, "usage: sslrl-grsim-record [--field paper|divb|diva] [--seed N] "
-                            "[--segments N] [--packets vision.bin] -o trace.csv\n");
+                            "[--segments N] [--kind K] [--packets vision.bin] -o trace.csv\n");
             return o == 'h' ? 0 : 2;
         }
     }
@@ -232,14 +249,17 @@ int main(int argc, char **argv)
         fprintf(stderr, "sslrl-grsim-record: cannot open the sockets or the output files\n");
         return 1;
     }
-    fprintf(r.out, "# grSim trace: sslrl-grsim-record --field %s --seed %llu --segments %ld\n", field,
+    fprintf(r.out, "# grSim trace: sslrl-grsim-record --field %s --seed %llu --segments %ld", field,
             (unsigned long long)seed, segments);
+    if (only >= 0)
+        fprintf(r.out, " --kind %ld", only);
+    fprintf(r.out, "\n");
     fprintf(r.out, "# one row per vision frame (1/60 s); decision = 1 at the first frame of a 50 ms "
                    "decision; the command is held for its 3 frames, direction = heading at the "
                    "decision + theta; kick speed %.2f m/s\n", r.kick_speed);
     fprintf(r.out, "segment,step,decision,frame,t,rx,ry,rh,bx,by,theta,v,omega,kick\n");
     for (int seg = 0; seg < segments; seg++) {
-        int kind = seg % 6;
+        int kind = only >= 0 ? (int)only : seg % SEGMENT_KINDS;
         if (segment(&r, seg, kind) < 0) {
             fprintf(stderr, "sslrl-grsim-record: no vision from grSim (is it running in this "
                             "network namespace?)\n");

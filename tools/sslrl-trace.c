@@ -37,7 +37,7 @@ static void fit(const trace *t, sslrl_world_params *p)
         {"robot_accel", &p->robot_accel},       {"robot_alpha", &p->robot_alpha},
         {"ball_decel", &p->ball_decel},         {"ball_slide_decel", &p->ball_slide_decel},
         {"ball_drag", &p->ball_drag},           {"robot_friction", &p->robot_friction},
-        {"robot_restitution", &p->robot_restitution},
+        {"robot_restitution", &p->robot_restitution}, {"wheel_friction", &p->wheel_friction},
     };
     trace_errors e;
     trace_replay(t, p, &e, NULL);

@@ -21,7 +21,7 @@
 extern "C" {
 #endif
 
-#define SSLRL_WEIGHTS_VERSION 2 /* 2: the robot model and its parameters */
+#define SSLRL_WEIGHTS_VERSION 3 /* 2: the robot model and its parameters; 3: the SSL body */
 
 /* How a net was trained (recorded, not used at run time). */
 typedef struct sslrl_train_meta {

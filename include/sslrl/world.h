@@ -138,7 +138,17 @@ typedef struct sslrl_world_params {
     double ball_spin_gain;    /* how much faster sliding spins the ball up than
                                  it slows it down (5/2 for a solid sphere) */
     double ball_drag;         /* speed-proportional deceleration, 1/s */
-    double robot_friction;    /* ball-robot contact friction coefficient */
+    double robot_friction;    /* ball-kicker plate contact friction coefficient */
+    /* The SSL body below the ball's top, where grSim's robot meets a ball:
+     * the kicker plate (kicker_distance, kicker_half_width), four wheels
+     * whose outer faces stand at robot_radius, and between them an open
+     * underside where a ball stops at capture_distance from the centre. */
+    double capture_distance;  /* robot centre to the centre of a ball under the body, m */
+    double wheel_front_angle; /* the front wheels at +-this from the heading, rad */
+    double wheel_back_angle;  /* the back wheels at +-this, rad */
+    double wheel_half_chord;  /* half a wheel's width at the ball centre's height, m */
+    double wheel_thickness;   /* a wheel's thickness along its axle, m */
+    double wheel_friction;    /* ball-wheel and ball-underside friction coefficient */
 } sslrl_world_params;
 
 /* Fills *p with the paper model's defaults above on the given field preset
