@@ -39,7 +39,8 @@ static sslrl_skill *make_skill(int id, uint64_t seed)
 }
 
 /* A random state; kind 0: anywhere, 1: touching the ball, 2: ball at the
- * kicker, 3: a few cm from the ball. */
+ * kicker, 3: a few cm from the ball, 4: the ball between the wheels or
+ * under the SSL body (the paper model: as 1). */
 static sslrl_state random_state(const sslrl_experiment *e, sslrl_rng *r, int kind)
 {
     sslrl_state s;
@@ -54,6 +55,10 @@ static sslrl_state random_state(const sslrl_experiment *e, sslrl_rng *r, int kin
                 : contact + sslrl_rng_range(r, 0.0, P.kick_reach);
     else if (kind == 3)
         d = contact + sslrl_rng_range(r, 0.0, 0.12);
+    else if (kind == 4 && P.robot_model == SSLRL_ROBOT_SSL)
+        d = P.capture_distance + sslrl_rng_range(r, -0.002, 0.05);
+    else if (kind == 4)
+        d = contact + sslrl_rng_range(r, -0.002, 0.004);
     if (kind) {
         double x = s.ball[0] - d * cos(a), y = s.ball[1] - d * sin(a);
         if (fabs(x) < P.field.length / 2 && fabs(y) < P.field.width / 2 &&
@@ -87,7 +92,7 @@ static void check_against_rollouts(int id, int n_states, int stride)
     sslrl_state *fast = malloc(sizeof(sslrl_state) * SSLRL_MAX_ACTIONS);
     int compared = 0, touching = 0;
     for (int i = 0; i < n_states; i++) {
-        sslrl_state s = random_state(e, &r, i % 4);
+        sslrl_state s = random_state(e, &r, i % 5);
         sslrl_decision d;
         assert_int_equal(sslrl_skill_decide(k, &s, &d), SSLRL_OK);
         touching += d.n_rollouts > 1;
@@ -181,7 +186,7 @@ static void test_q_and_argmin(void **st)
     sslrl_rng_seed(&r, 77);
     int kick_checked = 0;
     for (int i = 0; i < 40; i++) {
-        sslrl_state s = random_state(e, &r, i % 4);
+        sslrl_state s = random_state(e, &r, i % 5);
         if (i % 4 == 0) { /* one step short of a kick: behind the ball, aimed */
             double t[2], d = P.robot_radius + P.ball_radius + 0.03;
             sslrl_experiment_target(e, &P, &s, t);
