@@ -3,6 +3,8 @@
 
 #include <math.h>
 
+#include "sslrl/error.h"
+
 #define MAX_SPEED 2.0      /* m/s, the experiments' top speed */
 #define GAIN_POS 3.0       /* 1/s: speed per metre to the goal point */
 #define GAIN_TURN 6.0      /* 1/s: turning rate per radian of heading error */
@@ -73,4 +75,32 @@ void shooter_decide(const sslrl_experiment *e, const sslrl_world_params *p, cons
     double v = fmin(speed_cap, GAIN_POS * d);
     out->vx = d > 1e-6 ? v * dx / d : 0;
     out->vy = d > 1e-6 ? v * dy / d : 0;
+}
+
+void shooter_command_of(const sslrl_state *s, const shooter_command *sc, sslrl_command *c)
+{
+    double v = hypot(sc->vx, sc->vy);
+    c->theta = v > 0 ? sslrl_wrap_angle(atan2(sc->vy, sc->vx) - s->robot[2]) : 0;
+    c->v = v;
+    c->omega = sc->omega;
+    c->kick = sc->kick;
+}
+
+int shooter_step(const sslrl_experiment *e, const sslrl_world_params *p, sslrl_world *w,
+                 sslrl_state *s)
+{
+    shooter_command sc;
+    sslrl_command c;
+    shooter_decide(e, p, s, &sc);
+    shooter_command_of(s, &sc, &c);
+    int was_kicked = s->kicked, rc = sslrl_world_step(w, &c);
+    sslrl_world_get_state(w, s);
+    if (rc == SSLRL_OK && s->kicked && !was_kicked) {
+        const sslrl_command still = {0, 0, 0, 0};
+        while (s->outcome == SSLRL_OUTCOME_NONE && rc == SSLRL_OK) {
+            rc = sslrl_world_step(w, &still);
+            sslrl_world_get_state(w, s);
+        }
+    }
+    return rc;
 }

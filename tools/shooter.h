@@ -19,4 +19,13 @@ typedef struct shooter_command {
 void shooter_decide(const sslrl_experiment *e, const sslrl_world_params *p, const sslrl_state *s,
                     shooter_command *out);
 
+/* The shooter's command as the world's (direction relative to the heading). */
+void shooter_command_of(const sslrl_state *s, const shooter_command *sc, sslrl_command *c);
+
+/* One 50 ms step of the shooter in world w (whose state is *s), a kick
+ * followed to its outcome as sslrl_experiment_step follows one; *s becomes
+ * the new state. Returns SSLRL_OK or the world's error. */
+int shooter_step(const sslrl_experiment *e, const sslrl_world_params *p, sslrl_world *w,
+                 sslrl_state *s);
+
 #endif

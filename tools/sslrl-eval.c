@@ -8,6 +8,7 @@
 #include "sslrl/skill.h"
 #include "sslrl/weights.h"
 #include "calib.h"
+#include "shooter.h"
 #include "tool_common.h"
 
 static void usage(FILE *f)
@@ -15,6 +16,7 @@ static void usage(FILE *f)
     fprintf(f,
             "usage: sslrl-eval [options] WEIGHTS\n"
             "       sslrl-eval --scripted -e N [options]\n"
+            "       sslrl-eval --shooter -e N [options]\n"
             "Plays N greedy test episodes (seeds SSLRL_TEST_SEED_BASE + i, which training never\n"
             "uses) and prints the success rate with its 95 %% Wilson interval and the count of\n"
             "every failure cause, and (for a net) how well its values predict the realised\n"
@@ -25,9 +27,11 @@ static void usage(FILE *f)
             "  -e, --experiment N with --scripted: the experiment; with a weights file: the\n"
             "                     experiment the file must be for (refused otherwise)\n"
             "      --scripted     evaluate the hand-written baseline instead of a net\n"
+            "      --shooter      evaluate the hand-written shooter of the grSim results\n"
+            "                     (tools/shooter.c, continuous commands) instead of a net\n"
             "      --gamma G      discount of the lookahead (default: the file's)\n"
             "      --field NAME   paper | divb | diva (default: the file's field)\n"
-            "      --robot NAME   with --scripted: robot model paper | ssl (default paper)\n"
+            "      --robot NAME   with --scripted or --shooter: robot model paper | ssl (default paper)\n"
             "      --validation   use the validation seeds (for choosing hyperparameters)\n"
             "                     instead of the test seeds\n"
             "      --json         one JSON object on stdout instead of text\n"
@@ -42,7 +46,7 @@ static void usage(FILE *f)
 
 typedef struct options {
     long n, first, exp_id;
-    int scripted, json, quiet, validation, as_seen;
+    int scripted, shooter, json, quiet, validation, as_seen;
     double gamma;          /* 0: the file's */
     const char *path, *field_name, *csv_path, *robot_name, *calib_path;
 } options;
@@ -50,7 +54,7 @@ typedef struct options {
 /* Returns 0 to evaluate, 1 after --help, 2 on a usage error. */
 static int parse_args(int argc, char **argv, options *o)
 {
-    enum { O_FIRST = 256, O_SCRIPTED, O_GAMMA, O_FIELD, O_JSON, O_CSV, O_VALIDATION, O_ROBOT, O_CALIB, O_AS_SEEN };
+    enum { O_FIRST = 256, O_SCRIPTED, O_GAMMA, O_FIELD, O_JSON, O_CSV, O_VALIDATION, O_ROBOT, O_CALIB, O_AS_SEEN, O_SHOOTER };
     static const struct option longopts[] = {
         {"episodes", required_argument, 0, 'n'}, {"first", required_argument, 0, O_FIRST},
         {"experiment", required_argument, 0, 'e'}, {"scripted", no_argument, 0, O_SCRIPTED},
@@ -58,7 +62,7 @@ static int parse_args(int argc, char **argv, options *o)
         {"robot", required_argument, 0, O_ROBOT},
         {"json", no_argument, 0, O_JSON},         {"episodes-csv", required_argument, 0, O_CSV},
         {"validation", no_argument, 0, O_VALIDATION}, {"calibration-csv", required_argument, 0, O_CALIB},
-        {"as-seen", no_argument, 0, O_AS_SEEN},
+        {"as-seen", no_argument, 0, O_AS_SEEN}, {"shooter", no_argument, 0, O_SHOOTER},
         {"quiet", no_argument, 0, 'q'},           {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0}};
     memset(o, 0, sizeof *o);
@@ -71,6 +75,7 @@ static int parse_args(int argc, char **argv, options *o)
         case O_FIRST: bad |= tool_int("--first", optarg, 0, 100000000, &o->first); break;
         case 'e': bad |= tool_int("--experiment", optarg, 1, 6, &o->exp_id); break;
         case O_SCRIPTED: o->scripted = 1; break;
+        case O_SHOOTER: o->scripted = o->shooter = 1; break;
         case O_GAMMA: bad |= tool_double("--gamma", optarg, 1e-6, 1.0, &o->gamma); break;
         case O_FIELD: o->field_name = optarg; break;
         case O_ROBOT: o->robot_name = optarg; break;
@@ -210,8 +215,12 @@ static int play_one(const options *o, policy *pl, uint64_t seed, sslrl_state *fi
     sslrl_experiment_start(&pl->e, &pl->p, seed, fin);
     sslrl_world_set_state(pl->w, fin);
     while (fin->outcome == SSLRL_OUTCOME_NONE) {
-        sslrl_experiment_step(&pl->e, pl->w, sslrl_experiment_scripted_action(&pl->e, &pl->p, fin));
-        sslrl_world_get_state(pl->w, fin);
+        if (o->shooter) {
+            shooter_step(&pl->e, &pl->p, pl->w, fin);
+        } else {
+            sslrl_experiment_step(&pl->e, pl->w, sslrl_experiment_scripted_action(&pl->e, &pl->p, fin));
+            sslrl_world_get_state(pl->w, fin);
+        }
         ++*steps;
     }
     return SSLRL_OK;
@@ -305,7 +314,7 @@ static void report(const options *o, const tally *t)
     int goals = t->causes[SSLRL_OUTCOME_GOAL];
     double lo, hi;
     tool_wilson(goals, (int)n, &lo, &hi);
-    const char *what = o->scripted ? "scripted baseline" : o->path;
+    const char *what = o->shooter ? "hand-written shooter" : o->scripted ? "scripted baseline" : o->path;
     calib_summary cs;
     int have_calib = !o->scripted && calib_summarise(&t->values, &cs) == 0;
     if (o->json) {
