@@ -39,6 +39,8 @@ struct sslrl_world {
     dGeomID gball, grobot, gkeeper;
     dGeomID walls[MAX_WALLS];
     int n_walls;
+    double reach;                   /* sslrl__body_reach() of the agent */
+    double wheel_c[4], wheel_s[4];  /* the SSL wheels' directions in the body's frame */
     int n_sub;
     int n_step; /* substeps one sslrl_world_step() runs: n_sub, or a lookahead's hold */
     int last_n; /* substeps the last step ran */
@@ -797,6 +799,13 @@ int sslrl_world_create(const sslrl_world_params *p, sslrl_world **out)
     dGeomSetBody(w->gball, w->ball);
     w->robot = make_robot(w, &w->grobot);
     w->keeper = make_robot(w, &w->gkeeper);
+    w->reach = sslrl__body_reach(p);
+    const double wheel[4] = {p->wheel_front_angle, -p->wheel_front_angle, p->wheel_back_angle,
+                             -p->wheel_back_angle};
+    for (int i = 0; i < 4; i++) {
+        w->wheel_c[i] = cos(wheel[i]);
+        w->wheel_s[i] = sin(wheel[i]);
+    }
 
     /* Goals at both ends (posts are the front faces of the side walls),
      * then the boundary walls. */
@@ -1098,37 +1107,35 @@ static int touch_box(double bx, double by, double r, double cx, double cy, doubl
 }
 
 /* The SSL robot's contact with the ball: grSim's body as a ball meets it
- * (docs/MODEL.md). The chassis passes over the ball; what it meets is the
+ * (docs/MODEL.md), standing at `at` with its heading's cosine and sine
+ * (c, sn). The chassis passes over the ball; what it meets is the
  * kicker plate (its front face at kicker_distance; the box reaches back to
  * the centre, where no ball can get), four wheels (thin boxes whose outer
  * faces stand at robot_radius) and, between the wheels, the underside,
- * where a ball stops at capture_distance from the centre. The body stands
- * at `at`, whose heading is the decision step's first (the body's
+ * where a ball stops at capture_distance from the centre. The heading is
+ * the decision step's first (the body's
  * orientation is sampled once a step, like the kick, so turning within a
  * step moves no ball and every turning rate of a translation shares one
  * rollout), and moves at the translation velocity rv. Adds an ODE contact
  * for every part the ball overlaps and is not already leaving (a
  * separating contact pushes nothing); returns how many. */
-static int ssl_robot_contact(sslrl_world *w, const double at[3], const double rv[2])
+static int ssl_robot_contact(sslrl_world *w, const double at[2], double c, double sn,
+                             const double rv[2])
 {
     const sslrl_world_params *p = &w->p;
     const double *ball = w->s.ball, r = p->ball_radius;
     double dx = ball[0] - at[0], dy = ball[1] - at[1];
-    double reach = sslrl__body_reach(p);
-    if (dx * dx + dy * dy >= reach * reach)
+    if (dx * dx + dy * dy >= w->reach * w->reach)
         return 0;
-    double c = cos(at[2]), sn = sin(at[2]);
     double bx = dx * c + dy * sn, by = -dx * sn + dy * c;
     double n[6][2], depth[6], mu[6];
     int k = 0;
     double F = p->kicker_distance;
     if (touch_box(bx, by, r, F / 2, 0, 1, 0, F / 2, p->kicker_half_width, n[k], &depth[k]))
         mu[k++] = p->robot_friction;
-    const double wheel[4] = {p->wheel_front_angle, -p->wheel_front_angle, p->wheel_back_angle,
-                             -p->wheel_back_angle};
     const double wc = p->robot_radius - p->wheel_thickness / 2;
     for (int i = 0; i < 4; i++) {
-        double ca = cos(wheel[i]), sa = sin(wheel[i]);
+        double ca = w->wheel_c[i], sa = w->wheel_s[i];
         if (touch_box(bx, by, r, wc * ca, wc * sa, ca, sa, p->wheel_thickness / 2,
                       p->wheel_half_chord, n[k], &depth[k]))
             mu[k++] = p->wheel_friction;
@@ -1223,10 +1230,11 @@ static void paper_ball_friction(sslrl_world *w, int kicking)
     }
 }
 
-/* Is the ball close enough to (x, y) that a robot body there may touch it? */
-static int near_body(const sslrl_world_params *p, const double *ball, double x, double y)
+/* Is the ball close enough to (x, y) that a body of this reach (centre
+ * distance, sslrl__body_reach()) there may touch it? */
+static int near_body(double reach, const double *ball, double x, double y)
 {
-    double dx = ball[0] - x, dy = ball[1] - y, r = sslrl__body_reach(p) + 0.05;
+    double dx = ball[0] - x, dy = ball[1] - y, r = reach + 0.05;
     return dx * dx + dy * dy < r * r;
 }
 
@@ -1275,6 +1283,8 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
         rvel[1] = at0->vel[1];
     }
     sslrl__command_velocity(from.robot[2], c, vel);
+    /* the SSL body's contacts keep the step's first heading */
+    const double body_c = ssl ? cos(from.robot[2]) : 0, body_s = ssl ? sin(from.robot[2]) : 0;
 
     /* The kick: decided once, at the start of the step. */
     int kick_sub = 0;
@@ -1348,10 +1358,11 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
         double gx = s->ball[0] - at[0], gy = s->ball[1] - at[1];
         if (gx * gx + gy * gy < w->min_gap2)
             w->min_gap2 = gx * gx + gy * gy;
-        if (with_robot && near_body(p, s->ball, at[0], at[1]))
-            hit_robot = ssl ? ssl_robot_contact(w, (double[3]){at[0], at[1], from.robot[2]}, rv)
+        if (with_robot && near_body(w->reach, s->ball, at[0], at[1]))
+            hit_robot = ssl ? ssl_robot_contact(w, at, body_c, body_s, rv)
                             : collide_ball(w, w->grobot, w->robot, p->robot_restitution);
-        int hit_keeper = has_keeper && near_body(p, s->ball, s->keeper[0], s->keeper[1])
+        int hit_keeper = has_keeper && near_body(p->robot_radius + p->ball_radius, s->ball,
+                                                 s->keeper[0], s->keeper[1])
                              ? collide_ball(w, w->gkeeper, w->keeper, p->robot_restitution)
                              : 0;
         n_contacts += hit_robot + hit_keeper;

@@ -18,8 +18,9 @@ static int cmp_double(const void *a, const void *b)
 }
 
 /* A test-episode start with the robot at distance d from the ball (the
- * SSL robot: d measured from its kicker plate when it faces the ball, and
- * moving at up to 2 m/s). */
+ * SSL robot: d measured from its kicker plate when it faces the ball, the
+ * ball anywhere from under its body to a wheel's face when it touches the
+ * ball facing elsewhere, and moving at up to 2 m/s). */
 static sslrl_state place(const sslrl_experiment *e, const sslrl_world_params *p, sslrl_rng *r, double dmin,
                          double dmax)
 {
@@ -30,8 +31,11 @@ static sslrl_state place(const sslrl_experiment *e, const sslrl_world_params *p,
         sslrl_experiment_start(e, p, SSLRL_TEST_SEED_BASE + sslrl_rng_below(r, 1000000), &s);
         double d = sslrl_rng_range(r, dmin, dmax), a = sslrl_rng_range(r, -M_PI, M_PI);
         int facing = sslrl_rng_uniform(r) < 0.5;
-        if (ssl && facing && dmin < p->robot_radius + p->ball_radius + 0.01)
+        int touching = dmin < p->robot_radius + p->ball_radius + 0.01;
+        if (ssl && touching && facing)
             d += sslrl_world_front_distance(p) - (p->robot_radius + p->ball_radius);
+        else if (ssl && touching) /* the ball anywhere from under the body to a wheel */
+            d = sslrl_rng_range(r, p->capture_distance, dmax);
         double x = s.ball[0] - d * cos(a), y = s.ball[1] - d * sin(a);
         if (fabs(x) > f->length / 2 || fabs(y) > f->width / 2 || sslrl_field_in_defense(f, x, y))
             continue;
@@ -94,7 +98,8 @@ int main(int argc, char **argv)
                     "Times sslrl_skill_decide on one thread, per experiment and per regime:\n"
                     "  far:   robot 0.3-2.0 m from the ball (no action can reach it)\n"
                     "  near:  robot 0.12-0.25 m from the ball (some actions reach it)\n"
-                    "  touch: robot touching the ball (0-4 mm gap, half of them facing it)\n"
+                    "  touch: robot touching the ball (0-4 mm gap, half of them facing it; the SSL\n"
+                    "         robot's other half: the ball from under its body to a wheel)\n"
                     "With -w, the nets are DIR/expN.sslrlw; otherwise untrained 32-32 nets.\n"
                     "--repeat R decides each state R times and keeps its fastest time: the\n"
                     "decision's own cost, without the stalls a shared machine adds.\n");
