@@ -361,7 +361,7 @@ static const param_bound param_bounds[] = {
     PBM(ball_spin_gain, 0.1, 10.0, "", SSLRL_ROBOT_SSL),
     PBM(ball_drag, 0.0, 10.0, "1/s", SSLRL_ROBOT_SSL),
     PBM(robot_friction, 0.0, 5.0, "", SSLRL_ROBOT_SSL),
-    PBM(capture_distance, 0.01, 0.3, "m", SSLRL_ROBOT_SSL),
+    PBM(capture_distance, 0.0, 0.3, "m", SSLRL_ROBOT_SSL),
     PBM(wheel_front_angle, 0.1, 3.0, "rad", SSLRL_ROBOT_SSL),
     PBM(wheel_back_angle, 0.1, 3.0, "rad", SSLRL_ROBOT_SSL),
     PBM(wheel_half_chord, 0.0, 0.1, "m", SSLRL_ROBOT_SSL),
@@ -1106,71 +1106,133 @@ static int touch_box(double bx, double by, double r, double cx, double cy, doubl
     return 1;
 }
 
-/* The SSL robot's contact with the ball: grSim's body as a ball meets it
- * (docs/MODEL.md), standing at `at` with its heading's cosine and sine
- * (c, sn). The chassis passes over the ball; what it meets is the
- * kicker plate (its front face at kicker_distance; the box reaches back to
- * the centre, where no ball can get), four wheels (thin boxes whose outer
- * faces stand at robot_radius) and, between the wheels, the underside,
- * where a ball stops at capture_distance from the centre. The heading is
- * the decision step's first (the body's
- * orientation is sampled once a step, like the kick, so turning within a
- * step moves no ball and every turning rate of a translation shares one
- * rollout), and moves at the translation velocity rv. Adds an ODE contact
- * for every part the ball overlaps and is not already leaving (a
- * separating contact pushes nothing); returns how many. */
-static int ssl_robot_contact(sslrl_world *w, const double at[2], double c, double sn,
-                             const double rv[2])
+/* An ODE contact of the ball with the SSL agent's body: outward normal
+ * (nx, ny) in the field frame, depth, friction mu. */
+static void add_robot_contact(sslrl_world *w, double nx, double ny, double depth, double mu)
 {
     const sslrl_world_params *p = &w->p;
     const double *ball = w->s.ball, r = p->ball_radius;
-    double dx = ball[0] - at[0], dy = ball[1] - at[1];
+    dContact ct;
+    memset(&ct, 0, sizeof ct);
+    ct.geom.pos[0] = ball[0] - nx * r;
+    ct.geom.pos[1] = ball[1] - ny * r;
+    ct.geom.pos[2] = r;
+    ct.geom.normal[0] = nx;
+    ct.geom.normal[1] = ny;
+    ct.geom.depth = depth;
+    ct.geom.g1 = w->gball;
+    ct.geom.g2 = w->grobot;
+    ct.surface.mode = dContactBounce | dContactApprox1;
+    ct.surface.mu = mu;
+    ct.surface.bounce = p->robot_restitution;
+    ct.surface.bounce_vel = 0.01;
+    dJointID j = dJointCreateContact(w->world, w->contacts, &ct);
+    dJointAttach(j, w->ball, w->robot);
+}
+
+/* The closed SSL body (capture_distance 0, the SSL body of weights format
+ * 2): a cylinder of robot_radius cut flat at kicker_distance. Fills the
+ * outward normal (field frame) and depth; returns 1 if the ball overlaps. */
+static int closed_body_touch(const sslrl_world_params *p, double dx, double dy, double c,
+                             double sn, double n[2], double *depth)
+{
+    double d2 = dx * dx + dy * dy, R = p->robot_radius, reach = R + p->ball_radius;
+    if (d2 >= reach * reach || d2 <= 0)
+        return 0;
+    double d = sqrt(d2);
+    double lx = dx * c + dy * sn, ly = -dx * sn + dy * c, F = p->kicker_distance;
+    if (R * lx <= F * d) { /* the round part */
+        n[0] = dx / d;
+        n[1] = dy / d;
+        *depth = reach - d;
+        return 1;
+    }
+    /* the flat front, or one of its corners */
+    double half = sqrt(R * R - F * F), nx, ny, dist;
+    if (lx >= F && fabs(ly) <= half) {
+        nx = 1;
+        ny = 0;
+        dist = lx - F;
+    } else {
+        double cy = ly >= 0 ? half : -half, ex = lx - F, ey = ly - cy;
+        dist = sqrt(ex * ex + ey * ey);
+        if (dist <= 0)
+            return 0;
+        nx = ex / dist;
+        ny = ey / dist;
+    }
+    if (dist >= p->ball_radius)
+        return 0;
+    n[0] = nx * c - ny * sn;
+    n[1] = nx * sn + ny * c;
+    *depth = p->ball_radius - dist;
+    return 1;
+}
+
+/* The open SSL body, grSim's as a ball meets it (docs/MODEL.md): the
+ * chassis passes over the ball; what it meets is the kicker plate (its
+ * front face at kicker_distance; the box reaches back to the centre, where
+ * no ball can get), four wheels (thin boxes whose outer faces stand at
+ * robot_radius) and, between the wheels, the underside, where a ball stops
+ * at capture_distance from the centre. Fills up to 6 touches (outward
+ * normals in the field frame, depths, frictions); returns how many. */
+static int open_body_touches(const sslrl_world *w, double dx, double dy, double c, double sn,
+                             double n[6][2], double depth[6], double mu[6])
+{
+    const sslrl_world_params *p = &w->p;
+    const double r = p->ball_radius;
     if (dx * dx + dy * dy >= w->reach * w->reach)
         return 0;
-    double bx = dx * c + dy * sn, by = -dx * sn + dy * c;
-    double n[6][2], depth[6], mu[6];
+    double bx = dx * c + dy * sn, by = -dx * sn + dy * c, ln[6][2];
     int k = 0;
     double F = p->kicker_distance;
-    if (touch_box(bx, by, r, F / 2, 0, 1, 0, F / 2, p->kicker_half_width, n[k], &depth[k]))
+    if (touch_box(bx, by, r, F / 2, 0, 1, 0, F / 2, p->kicker_half_width, ln[k], &depth[k]))
         mu[k++] = p->robot_friction;
     const double wc = p->robot_radius - p->wheel_thickness / 2;
     for (int i = 0; i < 4; i++) {
         double ca = w->wheel_c[i], sa = w->wheel_s[i];
         if (touch_box(bx, by, r, wc * ca, wc * sa, ca, sa, p->wheel_thickness / 2,
-                      p->wheel_half_chord, n[k], &depth[k]))
+                      p->wheel_half_chord, ln[k], &depth[k]))
             mu[k++] = p->wheel_friction;
     }
     double d = sqrt(bx * bx + by * by);
     if (d < p->capture_distance && d > 0) {
-        n[k][0] = bx / d;
-        n[k][1] = by / d;
+        ln[k][0] = bx / d;
+        ln[k][1] = by / d;
         depth[k] = p->capture_distance - d;
         mu[k++] = p->wheel_friction;
     }
+    for (int i = 0; i < k; i++) {
+        n[i][0] = ln[i][0] * c - ln[i][1] * sn;
+        n[i][1] = ln[i][0] * sn + ln[i][1] * c;
+    }
+    return k;
+}
+
+/* The SSL agent's contact with the ball, its body standing at `at` with
+ * its heading's cosine and sine (c, sn) and moving at the translation
+ * velocity rv. The heading is the decision step's first (the body's
+ * orientation is sampled once a step, like the kick, so turning within a
+ * step moves no ball and every turning rate of a translation shares one
+ * rollout). Adds an ODE contact for every part of the body the ball
+ * overlaps and is not already leaving (a separating contact pushes
+ * nothing); returns how many. */
+static int ssl_robot_contact(sslrl_world *w, const double at[2], double c, double sn,
+                             const double rv[2])
+{
+    const sslrl_world_params *p = &w->p;
+    const double *ball = w->s.ball;
+    double dx = ball[0] - at[0], dy = ball[1] - at[1];
+    double n[6][2], depth[6], mu[6] = {p->robot_friction};
+    int k = p->capture_distance > 0 ? open_body_touches(w, dx, dy, c, sn, n, depth, mu)
+                                    : closed_body_touch(p, dx, dy, c, sn, n[0], &depth[0]);
     int made = 0;
     for (int i = 0; i < k; i++) {
-        double nx = n[i][0] * c - n[i][1] * sn, ny = n[i][0] * sn + n[i][1] * c;
-        if ((ball[2] - rv[0]) * nx + (ball[3] - rv[1]) * ny > 0)
+        if ((ball[2] - rv[0]) * n[i][0] + (ball[3] - rv[1]) * n[i][1] > 0)
             continue;
-        if (made == 0)
+        if (made++ == 0)
             dBodySetLinearVel(w->robot, rv[0], rv[1], 0);
-        dContact ct;
-        memset(&ct, 0, sizeof ct);
-        ct.geom.pos[0] = ball[0] - nx * r;
-        ct.geom.pos[1] = ball[1] - ny * r;
-        ct.geom.pos[2] = r;
-        ct.geom.normal[0] = nx;
-        ct.geom.normal[1] = ny;
-        ct.geom.depth = depth[i];
-        ct.geom.g1 = w->gball;
-        ct.geom.g2 = w->grobot;
-        ct.surface.mode = dContactBounce | dContactApprox1;
-        ct.surface.mu = mu[i];
-        ct.surface.bounce = p->robot_restitution;
-        ct.surface.bounce_vel = 0.01;
-        dJointID j = dJointCreateContact(w->world, w->contacts, &ct);
-        dJointAttach(j, w->ball, w->robot);
-        made++;
+        add_robot_contact(w, n[i][0], n[i][1], depth[i], mu[i]);
     }
     return made;
 }
@@ -1479,7 +1541,7 @@ int sslrl__world_step_ghost_states(sslrl_world *w, const sslrl_command *c, doubl
 double sslrl__body_reach(const sslrl_world_params *p)
 {
     double e = p->robot_radius;
-    if (p->robot_model == SSLRL_ROBOT_SSL) {
+    if (p->robot_model == SSLRL_ROBOT_SSL && p->capture_distance > 0) {
         e = fmax(e, hypot(p->robot_radius, p->wheel_half_chord));
         e = fmax(e, hypot(p->kicker_distance, p->kicker_half_width));
     }

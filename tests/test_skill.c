@@ -137,6 +137,15 @@ static void check_ssl(int id, int n_states, int stride)
 }
 static int back_to_paper(void **st) { return setup(st); }
 static void test_fast_path_ssl_exp1(void **st) { (void)st; check_ssl(1, 40, 3); }
+/* The closed SSL body of weights format 2 (capture_distance 0), which the
+ * shipped SSL nets plan with. */
+static void test_fast_path_ssl_closed_exp3(void **st)
+{
+    (void)st;
+    sslrl_world_params_init(&P, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL);
+    P.capture_distance = 0;
+    check_against_rollouts(3, 30, 9);
+}
 static void test_fast_path_ssl_exp2(void **st) { (void)st; check_ssl(2, 40, 5); }
 static void test_fast_path_ssl_exp4(void **st) { (void)st; check_ssl(4, 30, 9); }
 static void test_fast_path_ssl_exp5(void **st) { (void)st; check_ssl(5, 30, 9); }
@@ -348,6 +357,7 @@ int main(void)
         cmocka_unit_test(test_fast_path_equals_rollout_exp5),
         cmocka_unit_test(test_fast_path_equals_rollout_exp6),
         cmocka_unit_test_teardown(test_fast_path_ssl_exp1, back_to_paper),
+        cmocka_unit_test_teardown(test_fast_path_ssl_closed_exp3, back_to_paper),
         cmocka_unit_test_teardown(test_fast_path_ssl_exp2, back_to_paper),
         cmocka_unit_test_teardown(test_fast_path_ssl_exp4, back_to_paper),
         cmocka_unit_test_teardown(test_fast_path_ssl_exp5, back_to_paper),

@@ -16,17 +16,22 @@
 
 #define DATA "tests/data/"
 
-static void replay(const char *file, sslrl_robot_model model, trace_errors *e)
+static void replay_with(const char *file, const sslrl_world_params *p, trace_errors *e)
 {
     trace t;
     char err[256], path[256];
     snprintf(path, sizeof path, DATA "%s", file);
     if (trace_load(path, &t, err, sizeof err) != 0)
         fail_msg("%s", err);
+    assert_int_equal(trace_replay(&t, p, e, NULL), 0);
+    trace_free(&t);
+}
+
+static void replay(const char *file, sslrl_robot_model model, trace_errors *e)
+{
     sslrl_world_params p;
     sslrl_world_params_init(&p, SSLRL_FIELD_DIV_B, model);
-    assert_int_equal(trace_replay(&t, &p, e, NULL), 0);
-    trace_free(&t);
+    replay_with(file, &p, e);
 }
 
 /* The held-out trace (not the one the parameters were fitted to): the
@@ -53,10 +58,10 @@ static void test_ssl_model_predicts_grsim(void **state)
 }
 
 /* Pushing the ball with the side or the back (sslrl-grsim-record --kind
- * 6): grSim's ball passes between the wheels and under the chassis, so a
- * body that is round all the way (the SSL model before version 3 of the
- * weights file: ball p90 54 mm here) bats it away at twice the robot's
- * speed where grSim carries it. */
+ * 6): grSim's ball passes between the wheels and under the chassis, so the
+ * closed body (capture_distance 0, the SSL body of weights format 2) bats
+ * it away at twice the robot's speed where grSim carries it; the open body
+ * does not. */
 static void test_ssl_model_side_push(void **state)
 {
     (void)state;
@@ -70,6 +75,11 @@ static void test_ssl_model_side_push(void **state)
     assert_true(e.ball_median <= 0.005);
     assert_true(e.ball_p90 <= 0.015);
     assert_true(e.ball_max <= 0.05);
+    sslrl_world_params closed;
+    sslrl_world_params_init(&closed, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL);
+    closed.capture_distance = 0;
+    replay_with("grsim_side.csv", &closed, &e);
+    assert_true(e.ball_p90 > 0.03);
 }
 
 /* The fit trace holds too, and the paper model does not: the test can

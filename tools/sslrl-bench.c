@@ -34,7 +34,7 @@ static sslrl_state place(const sslrl_experiment *e, const sslrl_world_params *p,
         int touching = dmin < p->robot_radius + p->ball_radius + 0.01;
         if (ssl && touching && facing)
             d += sslrl_world_front_distance(p) - (p->robot_radius + p->ball_radius);
-        else if (ssl && touching) /* the ball anywhere from under the body to a wheel */
+        else if (ssl && touching && p->capture_distance > 0) /* from under the body to a wheel */
             d = sslrl_rng_range(r, p->capture_distance, dmax);
         double x = s.ball[0] - d * cos(a), y = s.ball[1] - d * sin(a);
         if (fabs(x) > f->length / 2 || fabs(y) > f->width / 2 || sslrl_field_in_defense(f, x, y))

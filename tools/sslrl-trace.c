@@ -16,7 +16,7 @@
 
 static void print_errors(const char *name, const trace_errors *e)
 {
-    printf("%-6s %4d steps  robot %5.1f / %5.1f / %6.1f mm  heading %.4f / %.4f rad  "
+    printf("%-10s %4d steps  robot %5.1f / %5.1f / %6.1f mm  heading %.4f / %.4f rad  "
            "ball %5.1f / %5.1f / %6.1f mm  moving ball (%d) %5.1f / %5.1f mm\n",
            name, e->n, 1e3 * e->robot_median, 1e3 * e->robot_p90, 1e3 * e->robot_max,
            e->heading_median, e->heading_p90, 1e3 * e->ball_median, 1e3 * e->ball_p90,
@@ -116,6 +116,10 @@ int main(int argc, char **argv)
     print_errors("paper", &e);
     trace_replay(&all, &ssl, &e, paper_steps ? NULL : pred);
     print_errors("ssl", &e);
+    sslrl_world_params closed = ssl; /* the SSL body of weights format 2 */
+    closed.capture_distance = 0;
+    trace_replay(&all, &closed, &e, NULL);
+    print_errors("ssl-closed", &e);
     if (steps_out && pred) {
         FILE *f = fopen(steps_out, "w");
         if (!f) {

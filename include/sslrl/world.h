@@ -142,7 +142,9 @@ typedef struct sslrl_world_params {
     /* The SSL body below the ball's top, where grSim's robot meets a ball:
      * the kicker plate (kicker_distance, kicker_half_width), four wheels
      * whose outer faces stand at robot_radius, and between them an open
-     * underside where a ball stops at capture_distance from the centre. */
+     * underside where a ball stops at capture_distance from the centre.
+     * capture_distance 0: the closed body of weights format 2 instead (a
+     * cylinder of robot_radius cut flat at the plate; the wheels unused). */
     double capture_distance;  /* robot centre to the centre of a ball under the body, m */
     double wheel_front_angle; /* the front wheels at +-this from the heading, rad */
     double wheel_back_angle;  /* the back wheels at +-this, rad */
