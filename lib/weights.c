@@ -511,8 +511,8 @@ static int check_layout(const char *path, const uint8_t *buf, size_t len, int *n
     }
     uint32_t version = peek_u32(buf, OFF_VERSION);
     if (version != SSLRL_WEIGHTS_VERSION) {
-        sslrl__say(err, errlen, "%s: format version %u, this build reads version %d", path, version,
-                SSLRL_WEIGHTS_VERSION);
+        sslrl__say(err, errlen, "%s: format version %u, this build reads version %d%s", path, version,
+                SSLRL_WEIGHTS_VERSION, version == 2 ? " (tools/weights-upgrade rewrites version 2)" : "");
         return SSLRL_EVERSION;
     }
     if (len < FIXED_BYTES) {

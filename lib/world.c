@@ -22,10 +22,10 @@
 /* The SSL model's fitted defaults (docs/MODEL.md: fitted to grSim traces). */
 #define SSL_ROBOT_ACCEL 2.3
 #define SSL_ROBOT_ALPHA 33.0
-#define SSL_BALL_ROLL_DECEL 0.08
+#define SSL_BALL_ROLL_DECEL 0.70
 #define SSL_BALL_SLIDE_DECEL 8.55
 #define SSL_BALL_SPIN_GAIN 2.5
-#define SSL_BALL_DRAG 0.81
+#define SSL_BALL_DRAG 0.0
 #define SSL_ROBOT_FRICTION 0.8
 #define SSL_ROBOT_RESTITUTION 0.16
 #define SSL_WHEEL_FRICTION 0.5
@@ -457,6 +457,17 @@ static int check_relations(const sslrl_world_params *p, char *why, size_t n)
             sslrl__say(why, n, "capture_distance = %g m: must be less than kicker_distance + "
                 "ball_radius = %g m (a ball under the body lies behind the plate)",
                 p->capture_distance, p->kicker_distance + p->ball_radius);
+            return SSLRL_EINVAL;
+        }
+        if (p->capture_distance > 0 && p->capture_distance < p->ball_radius) {
+            sslrl__say(why, n, "capture_distance = %g m: 0 (the closed body) or at least ball_radius "
+                "= %g m", p->capture_distance, p->ball_radius);
+            return SSLRL_EINVAL;
+        }
+        if (p->robot_radius * cos(p->wheel_front_angle) > p->kicker_distance) {
+            sslrl__say(why, n, "wheel_front_angle = %g rad: the front wheels must stand behind the "
+                "kicker plate (robot_radius * cos(angle) at most kicker_distance = %g m)",
+                p->wheel_front_angle, p->kicker_distance);
             return SSLRL_EINVAL;
         }
         if (p->wheel_front_angle >= p->wheel_back_angle || p->wheel_thickness >= p->robot_radius) {
@@ -1171,8 +1182,10 @@ static int closed_body_touch(const sslrl_world_params *p, double dx, double dy, 
 
 /* The open SSL body, grSim's as a ball meets it (docs/MODEL.md): the
  * chassis passes over the ball; what it meets is the kicker plate (its
- * front face at kicker_distance; the box reaches back to the centre, where
- * no ball can get), four wheels (thin boxes whose outer faces stand at
+ * front face at kicker_distance; the box reaches back to the centre: a
+ * simplification, grSim's plate is 5 mm thick, so a ball under the body
+ * 60-90 degrees off the heading stops up to 4 mm further out here), four
+ * wheels (thin boxes whose outer faces stand at
  * robot_radius) and, between the wheels, the underside, where a ball stops
  * at capture_distance from the centre. Fills up to 6 touches (outward
  * normals in the field frame, depths, frictions); returns how many. */

@@ -55,7 +55,7 @@ static sslrl_state random_state(const sslrl_experiment *e, sslrl_rng *r, int kin
                 : contact + sslrl_rng_range(r, 0.0, P.kick_reach);
     else if (kind == 3)
         d = contact + sslrl_rng_range(r, 0.0, 0.12);
-    else if (kind == 4 && P.robot_model == SSLRL_ROBOT_SSL)
+    else if (kind == 4 && P.robot_model == SSLRL_ROBOT_SSL && P.capture_distance > 0)
         d = P.capture_distance + sslrl_rng_range(r, -0.002, 0.05);
     else if (kind == 4)
         d = contact + sslrl_rng_range(r, -0.002, 0.004);

@@ -72,6 +72,7 @@ static void test_ssl_model_side_push(void **state)
     assert_true(e.n >= 300);
     assert_true(e.n_ball_moving >= 250);
     assert_true(e.robot_median <= 0.005 && e.robot_p90 <= 0.015);
+    assert_true(e.heading_median <= 0.02);
     assert_true(e.ball_median <= 0.005);
     assert_true(e.ball_p90 <= 0.015);
     assert_true(e.ball_max <= 0.05);

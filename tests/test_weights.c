@@ -192,6 +192,12 @@ static void assert_meta_equal(const sslrl_weights_meta *a, const sslrl_weights_m
     assert_true(same_bits(wa->ball_spin_gain, wb->ball_spin_gain));
     assert_true(same_bits(wa->ball_drag, wb->ball_drag));
     assert_true(same_bits(wa->robot_friction, wb->robot_friction));
+    assert_true(same_bits(wa->capture_distance, wb->capture_distance));
+    assert_true(same_bits(wa->wheel_front_angle, wb->wheel_front_angle));
+    assert_true(same_bits(wa->wheel_back_angle, wb->wheel_back_angle));
+    assert_true(same_bits(wa->wheel_half_chord, wb->wheel_half_chord));
+    assert_true(same_bits(wa->wheel_thickness, wb->wheel_thickness));
+    assert_true(same_bits(wa->wheel_friction, wb->wheel_friction));
     const sslrl_train_meta *ta = &a->train, *tb = &b->train;
     assert_true(ta->seed == tb->seed);
     assert_int_equal(ta->episodes, tb->episodes);

@@ -18,11 +18,12 @@ static int cmp_double(const void *a, const void *b)
 }
 
 /* A test-episode start with the robot at distance d from the ball (the
- * SSL robot: d measured from its kicker plate when it faces the ball, the
- * ball anywhere from under its body to a wheel's face when it touches the
- * ball facing elsewhere, and moving at up to 2 m/s). */
+ * SSL robot: d measured from its kicker plate when it faces the ball; in
+ * the touch regime (`touching`) with the open body, the ball anywhere from
+ * under the body to a wheel's face when it faces elsewhere; moving at up
+ * to 2 m/s). */
 static sslrl_state place(const sslrl_experiment *e, const sslrl_world_params *p, sslrl_rng *r, double dmin,
-                         double dmax)
+                         double dmax, int touching)
 {
     const int ssl = p->robot_model == SSLRL_ROBOT_SSL;
     const sslrl_field *f = &p->field;
@@ -31,8 +32,7 @@ static sslrl_state place(const sslrl_experiment *e, const sslrl_world_params *p,
         sslrl_experiment_start(e, p, SSLRL_TEST_SEED_BASE + sslrl_rng_below(r, 1000000), &s);
         double d = sslrl_rng_range(r, dmin, dmax), a = sslrl_rng_range(r, -M_PI, M_PI);
         int facing = sslrl_rng_uniform(r) < 0.5;
-        int touching = dmin < p->robot_radius + p->ball_radius + 0.01;
-        if (ssl && touching && facing)
+        if (ssl && facing && dmin < p->robot_radius + p->ball_radius + 0.01)
             d += sslrl_world_front_distance(p) - (p->robot_radius + p->ball_radius);
         else if (ssl && touching && p->capture_distance > 0) /* from under the body to a wheel */
             d = sslrl_rng_range(r, p->capture_distance, dmax);
@@ -154,7 +154,7 @@ int main(int argc, char **argv)
             sslrl_rng_seed(&r, (uint64_t)(id * 10 + g));
             long rollouts = 0;
             for (long i = 0; i < n; i++) {
-                sslrl_state s = place(sslrl_skill_experiment(k), kp, &r, regimes[g].lo, regimes[g].hi);
+                sslrl_state s = place(sslrl_skill_experiment(k), kp, &r, regimes[g].lo, regimes[g].hi, g == 2);
                 sslrl_decision d;
                 t[i] = INFINITY;
                 for (long j = 0; j < repeat; j++) {

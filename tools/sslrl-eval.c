@@ -216,7 +216,9 @@ static int play_one(const options *o, policy *pl, uint64_t seed, sslrl_state *fi
     sslrl_world_set_state(pl->w, fin);
     while (fin->outcome == SSLRL_OUTCOME_NONE) {
         if (o->shooter) {
-            shooter_step(&pl->e, &pl->p, pl->w, fin);
+            int rc = shooter_step(&pl->e, &pl->p, pl->w, fin);
+            if (rc != SSLRL_OK)
+                return rc;
         } else {
             sslrl_experiment_step(&pl->e, pl->w, sslrl_experiment_scripted_action(&pl->e, &pl->p, fin));
             sslrl_world_get_state(pl->w, fin);

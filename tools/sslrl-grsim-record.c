@@ -6,10 +6,10 @@
  *   sslrl-grsim-record [--field divb] [--seed N] [--segments N] [--kind K]
  *                      [--packets vision.bin] -o trace.csv
  *
- * Segments take the seven kinds in turn (0 driving and turning, 1 braking,
- * 2 pushing the ball on the kicker, 3 kicking it, 4 a rolling ball beside a
- * driving robot, 5 approaching a still ball and kicking, 6 pushing the ball
- * with the side or the back), or only kind K.
+ * Segments take kinds 0-5 in turn (0 driving and turning, 1 braking, 2
+ * pushing the ball on the kicker, 3 kicking it, 4 a rolling ball beside a
+ * driving robot, 5 approaching a still ball and kicking), or only kind K
+ * (0-6; 6: pushing the ball with the side or the back).
  *
  * Run it inside the network namespace grSim runs in (tools/grsim-run).
  */
@@ -27,7 +27,8 @@
 
 #define FRAMES_PER_DECISION 3 /* 3 x 1/60 s = one 50 ms decision */
 #define SETTLE_FRAMES 12
-#define SEGMENT_KINDS 7
+#define SEGMENT_KINDS 7 /* kind 6 only with --kind 6: the cycle stays that of the committed traces */
+#define CYCLE_KINDS 6
 
 typedef struct rec {
     grsim_link link;
@@ -209,7 +210,7 @@ static int segment(rec *r, int seg, int kind)
 int main(int argc, char **argv)
 {
     const char *out = NULL, *packets = NULL, *field = "divb";
-    long segments = 28, only = -1;
+    long segments = 24, only = -1;
     uint64_t seed = 1;
     static const struct option opts[] = {
         {"field", 1, 0, 'f'}, {"seed", 1, 0, 's'}, {"segments", 1, 0, 'n'},
@@ -259,7 +260,7 @@ int main(int argc, char **argv)
                    "decision + theta; kick speed %.2f m/s\n", r.kick_speed);
     fprintf(r.out, "segment,step,decision,frame,t,rx,ry,rh,bx,by,theta,v,omega,kick\n");
     for (int seg = 0; seg < segments; seg++) {
-        int kind = only >= 0 ? (int)only : seg % SEGMENT_KINDS;
+        int kind = only >= 0 ? (int)only : seg % CYCLE_KINDS;
         if (segment(&r, seg, kind) < 0) {
             fprintf(stderr, "sslrl-grsim-record: no vision from grSim (is it running in this "
                             "network namespace?)\n");
