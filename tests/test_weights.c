@@ -7,6 +7,8 @@
 #include <stdint.h>
 #include <cmocka.h>
 
+#include <sys/wait.h>
+
 #include <dirent.h>
 #include <fcntl.h>
 #include <math.h>
@@ -927,6 +929,67 @@ static void test_load_invalid(void **state)
     assert_null(m);
 }
 
+/* ---- the file tools -------------------------------------------------------------- */
+
+/* tools/weights-upgrade turns a version-2 file (the version-3 bytes
+ * without the SSL body) back into exactly the version-3 file that carries
+ * the closed body; tools/weights-set changes one recorded parameter and
+ * nothing else, and refuses a name it does not know. */
+static void test_file_tools(void **state)
+{
+    fixture *f = *state;
+    sslrl_weights_meta meta, got;
+    fill_meta(&meta, 3);
+    sslrl_world_params_init(&meta.world, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL);
+    meta.world.capture_distance = 0; /* what a version-2 SSL file was */
+    sslrl_experiment e;
+    sslrl_experiment_for_world(3, &meta.world, &e);
+    const int sizes[] = {e.n_features, 8, 6, 1};
+    sslrl_mlp *m = make_net(4, sizes, 7);
+    assert_int_equal(sslrl_weights_save(f->path, m, &meta), SSLRL_OK);
+    size_t len;
+    uint8_t *v3 = read_all(f->path, &len);
+    uint8_t *v2 = malloc(len);
+    assert_non_null(v2);
+    const size_t body = 328, body_len = 48; /* the six doubles version 3 added */
+    memcpy(v2, v3, body);
+    memcpy(v2 + body, v3 + body + body_len, len - body - body_len);
+    put_u32_at(v2, OFF_VERSION, 2);
+    sslrl_test_fix_crc(v2, len - body_len);
+    write_all(f->path, v2, len - body_len);
+    char cmd[512];
+    snprintf(cmd, sizeof cmd, "tools/weights-upgrade %s > /dev/null", f->path);
+    assert_int_equal(system(cmd), 0);
+    size_t len2;
+    uint8_t *up = read_all(f->path, &len2);
+    assert_int_equal(len2, len);
+    assert_memory_equal(up, v3, len);
+    free(up);
+
+    snprintf(cmd, sizeof cmd, "tools/weights-set %s ball_decel=0.5 > /dev/null", f->path);
+    assert_int_equal(system(cmd), 0);
+    sslrl_mlp *back = NULL;
+    assert_int_equal(sslrl_weights_load(f->path, 3, 1, &back, &got, NULL, 0), SSLRL_OK);
+    assert_true(got.world.ball_decel == 0.5);
+    got.world.ball_decel = meta.world.ball_decel;
+    assert_meta_equal(&meta, &got);
+    assert_memory_equal(sslrl_mlp_params(m), sslrl_mlp_params(back),
+                        sslrl_mlp_n_params(m) * sizeof(double));
+    sslrl_mlp_destroy(back);
+    up = read_all(f->path, &len2);
+    snprintf(cmd, sizeof cmd, "tools/weights-set %s no_such_thing=1 2> /dev/null", f->path);
+    int rc = system(cmd);
+    assert_true(WIFEXITED(rc) && WEXITSTATUS(rc) == 2);
+    uint8_t *after = read_all(f->path, &len);
+    assert_int_equal(len, len2);
+    assert_memory_equal(after, up, len);
+    free(after);
+    free(up);
+    free(v2);
+    free(v3);
+    sslrl_mlp_destroy(m);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -946,6 +1009,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_parse_buffer, setup, teardown),
         cmocka_unit_test_setup_teardown(test_unreadable, setup, teardown),
         cmocka_unit_test_setup_teardown(test_load_invalid, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_file_tools, setup, teardown),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
