@@ -40,6 +40,8 @@ struct sslrl_skill {
     double turn_h[SSLRL_N_OMEGAS];   /* heading and turning rate after them */
     double turn_w[SSLRL_N_OMEGAS];   /* at each of the nine rates */
     sslrl__features_cache fc;        /* what the next states' features share */
+    double touch2, reach2;           /* squares of sslrl__touch_distance() and
+                                        sslrl__body_reach(), once per handle */
 };
 
 int sslrl_skill_create(const sslrl_experiment *e, const sslrl_world_params *p, const sslrl_mlp *m,
@@ -56,6 +58,9 @@ int sslrl_skill_create(const sslrl_experiment *e, const sslrl_world_params *p, c
     k->e = *e;
     k->p = *p;
     k->gamma = gamma;
+    const double td = sslrl__touch_distance(p), reach = sslrl__body_reach(p);
+    k->touch2 = td * td;
+    k->reach2 = reach * reach;
     int rc = sslrl_world_create(p, &k->w);
     if (rc == SSLRL_OK)
         rc = sslrl__world_set_hold(k->w, e->hold);
@@ -122,8 +127,7 @@ static void paths(sslrl_skill *k, const sslrl_state *s, int first, int count)
  * come within touching distance of the ghost ball, or -1. */
 static int first_touch(const sslrl_skill *k, int n_run)
 {
-    double td = sslrl__touch_distance(&k->p);
-    double td2 = td * td;
+    const double td2 = k->touch2;
     for (int i = 0; i < n_run; i++) {
         double dx = k->ball_xy[2 * i] - k->robot_xy[2 * i];
         double dy = k->ball_xy[2 * i + 1] - k->robot_xy[2 * i + 1];
@@ -289,8 +293,7 @@ static int ssl_kicks(sslrl_skill *k, const sslrl_state *s, int n_moving)
         m += sslrl__world_last_substeps(k->w);
         sslrl_world_get_state(k->w, &fin);
     }
-    double reach = sslrl__body_reach(&k->p);
-    if (!fin.kicked || sslrl__world_min_gap2(k->w) < reach * reach) {
+    if (!fin.kicked || sslrl__world_min_gap2(k->w) < k->reach2) {
         for (int j = 0; j < SSLRL_N_OMEGAS; j++)
             rollout(k, s, n_moving + j);
         return 1 + SSLRL_N_OMEGAS;
