@@ -1,0 +1,1 @@
+sslrl-train -e 1 -n 60 --gamma 1 --sample 3000 --replay 3000 --sweeps 1 --threads 1 --epochs 300 --l2 1e-4 --init-value 0.3 --tests 3 --epsilon 0.3 --epsilon-min 0.05 --select 100 --seed 2 --field diva --robot ssl  --curve weights/diva-ssl/curves/exp1.csv -o weights/diva-ssl/exp1.sslrlw
