@@ -127,11 +127,10 @@ static void paths(sslrl_skill *k, const sslrl_state *s, int first, int count)
  * come within touching distance of the ghost ball, or -1. */
 static int first_touch(const sslrl_skill *k, int n_run)
 {
-    const double td2 = k->touch2;
     for (int i = 0; i < n_run; i++) {
         double dx = k->ball_xy[2 * i] - k->robot_xy[2 * i];
         double dy = k->ball_xy[2 * i + 1] - k->robot_xy[2 * i + 1];
-        if (dx * dx + dy * dy < td2)
+        if (dx * dx + dy * dy < k->touch2)
             return i;
     }
     return -1;

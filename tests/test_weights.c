@@ -32,7 +32,9 @@ enum {
     OFF_WORLD = 16,
     OFF_SHAPE = 16 + 6 * 8,
     OFF_ROBOT = 244, /* version 2: the robot model, then its 10 doubles; version 3: 6 more */
-    OFF_META = 376,
+    OFF_BODY = OFF_ROBOT + 4 + 10 * 8, /* version 3's six doubles of the SSL body */
+    BODY_LEN = 6 * 8,
+    OFF_META = OFF_BODY + BODY_LEN,
     OFF_LAYERS = 468,
     OFF_SIZES = 472
 };
@@ -951,12 +953,11 @@ static void test_file_tools(void **state)
     uint8_t *v3 = read_all(f->path, &len);
     uint8_t *v2 = malloc(len);
     assert_non_null(v2);
-    const size_t body = 328, body_len = 48; /* the six doubles version 3 added */
-    memcpy(v2, v3, body);
-    memcpy(v2 + body, v3 + body + body_len, len - body - body_len);
+    memcpy(v2, v3, OFF_BODY);
+    memcpy(v2 + OFF_BODY, v3 + OFF_BODY + BODY_LEN, len - OFF_BODY - BODY_LEN);
     put_u32_at(v2, OFF_VERSION, 2);
-    sslrl_test_fix_crc(v2, len - body_len);
-    write_all(f->path, v2, len - body_len);
+    sslrl_test_fix_crc(v2, len - BODY_LEN);
+    write_all(f->path, v2, len - BODY_LEN);
     char cmd[512];
     snprintf(cmd, sizeof cmd, "tools/weights-upgrade %s > /dev/null", f->path);
     assert_int_equal(system(cmd), 0);
