@@ -165,7 +165,7 @@ $(B)/tests/%: $(B)/tests/%.o $(TESTSUP_OBJ) $(TOOLSUP_OBJ) $(B)/libsslrl_server.
 # Tests may include the server's headers (and link its objects, above);
 # the MLP's and the world's tests compare private fast paths with the slow.
 $(B)/tests/%.o: CPPFLAGS_ALL += -Iserver
-$(B)/tests/test_mlp.o $(B)/tests/test_world.o: CPPFLAGS_ALL += -Ilib
+$(B)/tests/test_mlp.o $(B)/tests/test_skill.o $(B)/tests/test_world.o: CPPFLAGS_ALL += -Ilib
 
 # ---- tests -------------------------------------------------------------------
 # The tests run inside a private network namespace (tests/netns-run) so that

@@ -238,13 +238,18 @@ static int kick_candidate(const sslrl_skill *k, const sslrl_state *nx, double *s
 
 /* For the (at most SSLRL_SKILL_KICK_CHECKS) best-aimed live next states
  * whose kick could score, follows that kick to its outcome; a scoring one
- * makes the next state's value 0 (known dynamics, not the net). Returns
- * the rollouts run. */
-static int kick_checks(sslrl_skill *k, int n_live)
+ * makes the next state's value 0 (known dynamics, not the net). While the
+ * shield has ruled some next states out (`shielded`), a kick does not
+ * rescue them: only the first of an action's held steps is taken, and a
+ * robot that could not stop there must not count on kicking at exactly
+ * that moment. Returns the rollouts run. */
+static int kick_checks(sslrl_skill *k, int n_live, int shielded)
 {
     int n = 0;
     for (int i = 0; i < n_live; i++) {
         int a = k->idx[i];
+        if (shielded && k->unsafe[i])
+            continue;
         if (kick_candidate(k, &k->next[a], &k->cand_score[n]))
             k->cand[n++] = a;
     }
@@ -332,8 +337,10 @@ static int paper_kick(sslrl_skill *k, const sslrl_state *s, int n_moving)
  * marks the live next states from which the robot could not brake before
  * leaving the field or entering a defense area, after the action's held
  * steps or after its first step (the one really taken: so that braking
- * stays possible at the next decision). The lookahead counts them as
- * failures while any live next state is safe. Returns the safe ones. */
+ * stays possible at the next decision), and then, while some safe one
+ * does not, those that leave the ball at rest deep in the defense area
+ * (sslrl__ball_lost_in_defense). The lookahead counts them as failures
+ * while any live next state is safe. Returns the safe ones. */
 static int mark_unsafe(sslrl_skill *k, const sslrl_state *s, int n_live)
 {
     if (k->p.robot_model != SSLRL_ROBOT_SSL)
@@ -373,7 +380,19 @@ static int mark_unsafe(sslrl_skill *k, const sslrl_state *s, int n_live)
         k->unsafe[i] = (unsigned char)bad;
         n_safe += !bad;
     }
-    return n_safe;
+    /* Then, among the safe ones, those that leave the ball where the robot
+     * cannot reach it (in the defense area), while some other one does not. */
+    int n_keep = 0;
+    for (int i = 0; i < n_live; i++) {
+        const sslrl_state *nx = &k->next[k->idx[i]];
+        if (!k->unsafe[i] && !nx->kicked && sslrl__ball_lost_in_defense(&k->p, nx->ball))
+            k->unsafe[i] = 2;
+        n_keep += !k->unsafe[i];
+    }
+    for (int i = 0; i < n_live; i++)
+        if (k->unsafe[i] == 2)
+            k->unsafe[i] = n_keep > 0;
+    return n_keep > 0 ? n_keep : n_safe;
 }
 
 int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out)
@@ -450,7 +469,7 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
         k->q[k->idx[k->net_of[j]]] = step_cost + k->gamma * k->y[j];
 
     /* 5. Next states from which a kick would score are worth 0 after them. */
-    rollouts += kick_checks(k, n_live);
+    rollouts += kick_checks(k, n_live, n_safe > 0 && n_safe < n_live);
 
     int best = 0;
     for (int a = 1; a < n_act; a++)

@@ -619,6 +619,20 @@ int sslrl__robot_cannot_stay(const sslrl_world_params *p, const double r[2], con
     return 0;
 }
 
+int sslrl__ball_lost_in_defense(const sslrl_world_params *p, const double b[4])
+{
+    if (p->robot_model != SSLRL_ROBOT_SSL)
+        return 0;
+    double v = sqrt(b[2] * b[2] + b[3] * b[3]);
+    if (v > 0 && p->ball_decel <= 0)
+        return 0; /* it never stops */
+    double k = v > 0 ? v / (2 * p->ball_decel) : 0.0; /* rests at b + k v */
+    double x = b[0] + k * b[2], y = b[1] + k * b[3], r = sslrl_world_front_distance(p);
+    const sslrl_field *f = &p->field;
+    return sslrl_field_in_defense(f, x, y) && sslrl_field_in_defense(f, x - r, y) &&
+           sslrl_field_in_defense(f, x, y - r) && sslrl_field_in_defense(f, x, y + r);
+}
+
 double sslrl_world_front_distance(const sslrl_world_params *p)
 {
     return (p->robot_model == SSLRL_ROBOT_SSL ? p->kicker_distance : p->robot_radius) + p->ball_radius;

@@ -24,6 +24,12 @@ void sslrl__robot_checks(const sslrl_world_params *p, sslrl_state *s);
  * that starts at rest on the field and out of the defense areas. Always 0
  * for the paper model, which stops at once. */
 int sslrl__robot_cannot_stay(const sslrl_world_params *p, const double pos[2], const double vel[2]);
+/* 1 when the SSL model's ball (x, y, vx, vy), left alone, comes to rest in
+ * the defense area deeper than the robot's front distance from its edge
+ * (along x and y): no robot outside the area can then reach it with its
+ * kicker, and the robot rule keeps it outside. Rolling at ball_decel, the
+ * farthest it could go. Always 0 for the paper model. */
+int sslrl__ball_lost_in_defense(const sslrl_world_params *p, const double ball[4]);
 /* The SSL robot's motion in two independent halves: the translation of
  * command c over n substeps from s, and the turning at omega. Together
  * they are sslrl_world_robot_motion(). */

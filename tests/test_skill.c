@@ -15,6 +15,7 @@
 #include "sslrl/error.h"
 #include "sslrl/rng.h"
 #include "sslrl/skill.h"
+#include "world_internal.h" /* the shield's rules */
 
 static sslrl_world_params P;
 
@@ -184,6 +185,116 @@ static void test_ssl_shield_keeps_robot_on_field(void **st)
     }
     print_message("%d live next states counted as failures\n", shielded);
     assert_true(shielded > 0);
+}
+
+/* The shield comes before the kick checks: carrying the ball fast at a
+ * defense area, a next state the robot could not brake from (at the end
+ * of the action's held steps) counts as a failure even when a kick from it
+ * would score, while the shield has any safe next state. (Only the first
+ * held step is taken; the robot must not count on kicking at exactly that
+ * moment.) Some of those kicks do score, so the rule is exercised. */
+static void test_ssl_kick_does_not_rescue_shielded_state(void **st)
+{
+    (void)st;
+    sslrl_world_params_init(&P, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL);
+    sslrl_skill *k = make_skill(1, 7);
+    const sslrl_experiment *e = sslrl_skill_experiment(k);
+    const int kick = e->n_actions - SSLRL_N_OMEGAS + SSLRL_N_OMEGAS / 2;
+    sslrl_rng r;
+    sslrl_rng_seed(&r, 91);
+    int ruled_out = 0, would_score = 0;
+    for (int i = 0; i < 12; i++) {
+        sslrl_state s;
+        assert_int_equal(sslrl_experiment_start(e, &P, 100 + (uint64_t)i, &s), SSLRL_OK);
+        const double edge = P.field.length / 2 - P.field.defense_depth;
+        s.ball[0] = edge - sslrl_rng_range(&r, 0.25, 0.6);
+        s.ball[1] = sslrl_rng_range(&r, -0.2, 0.2);
+        s.robot[0] = s.ball[0] - sslrl_world_front_distance(&P) - 0.002;
+        s.robot[1] = s.ball[1];
+        s.robot[2] = 0.0;
+        s.robot_vel[0] = sslrl_rng_range(&r, 1.4, 2.0);
+        s.robot_vel[1] = s.robot_vel[2] = 0.0;
+        s.ball[2] = s.robot_vel[0];
+        s.ball_roll[0] = s.ball[2];
+        sslrl_decision d;
+        assert_int_equal(sslrl_skill_decide(k, &s, &d), SSLRL_OK);
+        const double *q = sslrl_skill_q(k);
+        const sslrl_state *nx = sslrl_skill_next_states(k);
+        int shield_on = 0;
+        for (int a = 0; a < e->n_actions; a++)
+            shield_on |= nx[a].outcome == SSLRL_OUTCOME_NONE && q[a] == 1.0;
+        if (!shield_on)
+            continue;
+        for (int a = 0; a < e->n_actions; a++) {
+            if (nx[a].outcome != SSLRL_OUTCOME_NONE || nx[a].kicked ||
+                !sslrl__robot_cannot_stay(&P, nx[a].robot, nx[a].robot_vel))
+                continue;
+            assert_true(q[a] == 1.0);
+            ruled_out++;
+            if (sslrl_world_ball_at_kicker(&P, nx[a].robot, nx[a].ball)) {
+                sslrl_state from = nx[a], after;
+                assert_int_equal(sslrl_skill_rollout(k, &from, kick, &after), SSLRL_OK);
+                would_score += after.outcome == SSLRL_OUTCOME_GOAL;
+            }
+        }
+    }
+    print_message("%d next states ruled out, %d of them with a scoring kick\n", ruled_out, would_score);
+    assert_true(would_score > 0);
+    sslrl_skill_destroy(k);
+}
+
+/* The shield also rules out, while some next state keeps the robot safe
+ * and the ball within reach, the next states that leave the ball at rest
+ * deep in the defense area, where no robot outside it can reach it: here
+ * the pushes of a ball that lies just outside the area. */
+static void test_ssl_ball_left_in_defense_area_is_a_failure(void **st)
+{
+    (void)st;
+    sslrl_world_params_init(&P, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL);
+    sslrl_skill *k = make_skill(1, 9);
+    const sslrl_experiment *e = sslrl_skill_experiment(k);
+    sslrl_rng r;
+    sslrl_rng_seed(&r, 93);
+    int ruled_out = 0;
+    for (int i = 0; i < 16; i++) {
+        sslrl_state s;
+        assert_int_equal(sslrl_experiment_start(e, &P, 200 + (uint64_t)i, &s), SSLRL_OK);
+        const double edge = P.field.length / 2 - P.field.defense_depth;
+        /* the ball at rest just outside the area, the robot behind it */
+        s.ball[0] = edge - sslrl_rng_range(&r, 0.03, 0.1);
+        s.ball[1] = sslrl_rng_range(&r, -0.5, 0.5);
+        double a = sslrl_rng_range(&r, -0.5, 0.5), d = sslrl_rng_range(&r, 0.1, 0.13);
+        double v = sslrl_rng_range(&r, 0.3, 0.8);
+        s.robot[0] = s.ball[0] - d * cos(a);
+        s.robot[1] = s.ball[1] - d * sin(a);
+        s.robot[2] = a;
+        s.robot_vel[0] = v * cos(a);
+        s.robot_vel[1] = v * sin(a);
+        if (sslrl_field_in_defense(&P.field, s.robot[0], s.robot[1]))
+            continue;
+        sslrl_decision dec;
+        assert_int_equal(sslrl_skill_decide(k, &s, &dec), SSLRL_OK);
+        const double *q = sslrl_skill_q(k);
+        const sslrl_state *nx = sslrl_skill_next_states(k);
+        int shield_on = 0, reachable = 0;
+        for (int b = 0; b < e->n_actions; b++) {
+            if (nx[b].outcome != SSLRL_OUTCOME_NONE)
+                continue;
+            shield_on |= q[b] == 1.0;
+            reachable |= q[b] < 1.0 && !sslrl__ball_lost_in_defense(&P, nx[b].ball);
+        }
+        if (!shield_on || !reachable)
+            continue;
+        for (int b = 0; b < e->n_actions; b++)
+            if (nx[b].outcome == SSLRL_OUTCOME_NONE && !nx[b].kicked &&
+                sslrl__ball_lost_in_defense(&P, nx[b].ball)) {
+                assert_true(q[b] == 1.0);
+                ruled_out++;
+            }
+    }
+    print_message("%d next states ruled out for the ball\n", ruled_out);
+    assert_true(ruled_out > 0);
+    sslrl_skill_destroy(k);
 }
 
 static void test_q_and_argmin(void **st)
@@ -362,6 +473,8 @@ int main(void)
         cmocka_unit_test_teardown(test_fast_path_ssl_exp4, back_to_paper),
         cmocka_unit_test_teardown(test_fast_path_ssl_exp5, back_to_paper),
         cmocka_unit_test_teardown(test_ssl_shield_keeps_robot_on_field, back_to_paper),
+        cmocka_unit_test_teardown(test_ssl_kick_does_not_rescue_shielded_state, back_to_paper),
+        cmocka_unit_test_teardown(test_ssl_ball_left_in_defense_area_is_a_failure, back_to_paper),
         cmocka_unit_test(test_q_and_argmin),
         cmocka_unit_test(test_scoring_kick_is_chosen),
         cmocka_unit_test(test_errors),

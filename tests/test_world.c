@@ -769,6 +769,30 @@ static void test_free_ball_equals_ode(void **st)
     sslrl_world_destroy(b);
 }
 
+/* Where a ball left alone comes to rest out of every robot's reach: deep
+ * in the defense area (Division B: 1 m deep, 2 m wide, at x = 4.5). */
+static void test_ball_lost_in_defense(void **st)
+{
+    (void)st;
+    sslrl_world_params p;
+    sslrl_world_params_init(&p, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL);
+    const double fd = sslrl_world_front_distance(&p);
+    const double deep[4] = {4.0, 0.0, 0, 0}, near_edge[4] = {3.5 + fd / 2, 0.0, 0, 0},
+                 near_side[4] = {4.0, 1.0 - fd / 2, 0, 0}, outside[4] = {3.3, 0.0, 0, 0};
+    assert_true(sslrl__ball_lost_in_defense(&p, deep));
+    assert_false(sslrl__ball_lost_in_defense(&p, near_edge));
+    assert_false(sslrl__ball_lost_in_defense(&p, near_side));
+    assert_false(sslrl__ball_lost_in_defense(&p, outside));
+    /* rolling: from outside to rest 0.5 m inside (v^2 / 2a = 0.7 m) */
+    double v = sqrt(2 * p.ball_decel * 0.7), in[4] = {3.3, 0.0, v, 0};
+    assert_true(sslrl__ball_lost_in_defense(&p, in));
+    /* ... or on over the goal line: not lost, it ends the episode */
+    double over[4] = {4.0, 0.0, 2 * v, 0};
+    assert_false(sslrl__ball_lost_in_defense(&p, over));
+    sslrl_world_params_init(&p, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_PAPER);
+    assert_false(sslrl__ball_lost_in_defense(&p, deep));
+}
+
 static void test_save_restore(void **st)
 {
     (void)st;
@@ -853,6 +877,7 @@ int main(void)
         cmocka_unit_test(test_smarter_keeper_comes_out),
         cmocka_unit_test(test_smarter_keeper_blocks_slow_shot),
         cmocka_unit_test(test_same_seed_same_episode),
+        cmocka_unit_test(test_ball_lost_in_defense),
         cmocka_unit_test(test_save_restore),
         cmocka_unit_test(test_free_ball_equals_ode),
         cmocka_unit_test(test_two_threads),

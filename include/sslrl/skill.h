@@ -37,7 +37,16 @@
  * counts as a failure, q_a = 1, while any live next state is safe. Braking
  * keeps a safe state safe, so a robot that starts at rest never drives off
  * the field or into a defense area by its own motion (a push by the ball or
- * the keeper aside). The paper model stops at once and has no such check.
+ * the keeper aside). Among the safe ones, while any remains, a next state
+ * that leaves the ball (not kicked) coming to rest deep in the defense
+ * area, farther than the robot's front distance from its edges, also
+ * counts as a failure: no robot outside the area can reach the ball there,
+ * and the episode could only run out. A kick check does not rescue a next
+ * state the shield ruled out: only the first held step is taken, and a
+ * robot that could not stop there must not count on kicking at that very
+ * moment (carrying the ball at a defense area, it would enter the area
+ * before the next decision's shot). The paper model stops at once and has
+ * no such checks.
  *
  * A handle owns its world, a copy of the net and every buffer a decision
  * needs: sslrl_skill_decide() never allocates. One handle per thread.
