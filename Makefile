@@ -163,7 +163,8 @@ $(B)/tests/%: $(B)/tests/%.o $(TESTSUP_OBJ) $(TOOLSUP_OBJ) $(B)/libsslrl_server.
 	$(CC) $(EXTRA) -o $@ $< $(TESTSUP_OBJ) $(TOOLSUP_OBJ) $(B)/libsslrl_server.a $(B)/libsslrl.a $(B)/liblcmtypes.a -lcmocka $(LDLIBS_ALL)
 
 # Tests may include the server's headers (and link its objects, above);
-# the MLP's and the world's tests compare private fast paths with the slow.
+# the MLP's and the world's tests compare private fast paths with the slow,
+# the lookahead's test checks the shield's private rules.
 $(B)/tests/%.o: CPPFLAGS_ALL += -Iserver
 $(B)/tests/test_mlp.o $(B)/tests/test_skill.o $(B)/tests/test_world.o: CPPFLAGS_ALL += -Ilib
 

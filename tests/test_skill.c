@@ -151,6 +151,18 @@ static void test_fast_path_ssl_exp2(void **st) { (void)st; check_ssl(2, 40, 5); 
 static void test_fast_path_ssl_exp4(void **st) { (void)st; check_ssl(4, 30, 9); }
 static void test_fast_path_ssl_exp5(void **st) { (void)st; check_ssl(5, 30, 9); }
 
+/* How many live next states of the last decision the shield counted as
+ * failures (q = 1 without a terminal outcome). */
+static int n_ruled_out(const sslrl_skill *k)
+{
+    const double *q = sslrl_skill_q(k);
+    const sslrl_state *nx = sslrl_skill_next_states(k);
+    int n = 0;
+    for (int a = 0; a < sslrl_skill_experiment(k)->n_actions; a++)
+        n += nx[a].outcome == SSLRL_OUTCOME_NONE && q[a] == 1.0;
+    return n;
+}
+
 /* The SSL robot's safety shield: started fast towards a touch line (but
  * still able to brake before it), a robot driven by an untrained net never
  * leaves the field nor enters a defense area, and the lookahead did count
@@ -173,10 +185,7 @@ static void test_ssl_shield_keeps_robot_on_field(void **st)
         for (int n = 0; n < 40 && s.outcome == SSLRL_OUTCOME_NONE; n++) {
             sslrl_decision d;
             assert_int_equal(sslrl_skill_decide(k, &s, &d), SSLRL_OK);
-            const double *q = sslrl_skill_q(k);
-            const sslrl_state *nx = sslrl_skill_next_states(k);
-            for (int a = 0; a < sslrl_skill_experiment(k)->n_actions; a++)
-                shielded += nx[a].outcome == SSLRL_OUTCOME_NONE && q[a] == 1.0;
+            shielded += n_ruled_out(k);
             assert_int_equal(sslrl_skill_transition(k, &s, d.action, &s), SSLRL_OK);
         }
         assert_int_not_equal(s.outcome, SSLRL_OUTCOME_ROBOT_OUT);
@@ -220,10 +229,7 @@ static void test_ssl_kick_does_not_rescue_shielded_state(void **st)
         assert_int_equal(sslrl_skill_decide(k, &s, &d), SSLRL_OK);
         const double *q = sslrl_skill_q(k);
         const sslrl_state *nx = sslrl_skill_next_states(k);
-        int shield_on = 0;
-        for (int a = 0; a < e->n_actions; a++)
-            shield_on |= nx[a].outcome == SSLRL_OUTCOME_NONE && q[a] == 1.0;
-        if (!shield_on)
+        if (n_ruled_out(k) == 0)
             continue;
         for (int a = 0; a < e->n_actions; a++) {
             if (nx[a].outcome != SSLRL_OUTCOME_NONE || nx[a].kicked ||
@@ -276,14 +282,11 @@ static void test_ssl_ball_left_in_defense_area_is_a_failure(void **st)
         assert_int_equal(sslrl_skill_decide(k, &s, &dec), SSLRL_OK);
         const double *q = sslrl_skill_q(k);
         const sslrl_state *nx = sslrl_skill_next_states(k);
-        int shield_on = 0, reachable = 0;
-        for (int b = 0; b < e->n_actions; b++) {
-            if (nx[b].outcome != SSLRL_OUTCOME_NONE)
-                continue;
-            shield_on |= q[b] == 1.0;
-            reachable |= q[b] < 1.0 && !sslrl__ball_lost_in_defense(&P, nx[b].ball);
-        }
-        if (!shield_on || !reachable)
+        int reachable = 0;
+        for (int b = 0; b < e->n_actions; b++)
+            reachable |= nx[b].outcome == SSLRL_OUTCOME_NONE && q[b] < 1.0 &&
+                         !sslrl__ball_lost_in_defense(&P, nx[b].ball);
+        if (n_ruled_out(k) == 0 || !reachable)
             continue;
         for (int b = 0; b < e->n_actions; b++)
             if (nx[b].outcome == SSLRL_OUTCOME_NONE && !nx[b].kicked &&
