@@ -254,7 +254,6 @@ void sslrl_world_params_init(sslrl_world_params *p, sslrl_field_preset preset, s
     p->robot_height = 0.147;
     p->ball_mass = 0.043;
     p->robot_accel = SSL_ROBOT_ACCEL;
-    p->keeper_max_accel = SSL_ROBOT_ACCEL; /* the keeper is the same robot */
     p->robot_alpha = SSL_ROBOT_ALPHA;
     p->kicker_distance = 0.0805;
     p->kick_zone = 0.0315;
@@ -1037,6 +1036,18 @@ static void keeper_move(const sslrl_world_params *p, sslrl_state *s, double dt)
         k[2] = 0;
 }
 
+void sslrl_world_keeper_velocity(const sslrl_world_params *p, const sslrl_state *s, double dt,
+                                 double vel[2])
+{
+    vel[0] = vel[1] = 0;
+    if (!p || !s || s->keeper_mode == SSLRL_KEEPER_NONE || !(dt > 0))
+        return;
+    sslrl_state k = *s;
+    keeper_move(p, &k, dt);
+    vel[0] = k.keeper[2];
+    vel[1] = k.keeper[3];
+}
+
 /* Moves the keeper by its velocity; a keeper that would leave its ground
  * (the goal mouth for the confined one, the defense area for the smarter
  * one) stops at its edge instead. */
@@ -1053,14 +1064,6 @@ static void keeper_advance(const sslrl_world_params *p, sslrl_state *s, double d
     }
     k[0] = x;
     k[1] = y;
-}
-
-void sslrl_world_keeper_step(const sslrl_world_params *p, sslrl_state *s, double dt)
-{
-    if (!p || !s || s->keeper_mode == SSLRL_KEEPER_NONE || !(dt > 0))
-        return;
-    keeper_move(p, s, dt);
-    keeper_advance(p, s, dt);
 }
 
 /* ---- stepping -------------------------------------------------------------------------- */

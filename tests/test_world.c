@@ -793,77 +793,6 @@ static void test_ball_lost_in_defense(void **st)
     assert_false(sslrl__ball_lost_in_defense(&p, deep));
 }
 
-/* sslrl_world_keeper_step() every substep moves the keeper as the world
- * does, bit for bit: for both keepers, from off its target, reacting to a
- * ball at rest beside the defense area, stopping at the edge of its ground. */
-static void test_keeper_step_equals_world(void **st)
-{
-    (void)st;
-    for (int id = 3; id <= 4; id++) {
-        sslrl_experiment e;
-        sslrl_experiment_get(id, &e);
-        sslrl_state s;
-        assert_int_equal(sslrl_experiment_start(&e, &P, 11, &s), SSLRL_OK);
-        const double gx = P.field.length / 2;
-        s.ball[0] = gx - P.field.defense_depth - 0.3;
-        s.ball[1] = 0.8;
-        s.ball[2] = s.ball[3] = 0;
-        sslrl_state_assume_rolling(&s);
-        s.robot[0] = -1.0;
-        s.robot[1] = 0.0;
-        s.touch_time = 0; /* the keeper reacts */
-        s.keeper[1] = -0.1;
-        s.keeper[2] = s.keeper[3] = 0;
-        sslrl_world *w = make(&s);
-        const sslrl_command still = {0, 0, 0, 0};
-        const int n_sub = sslrl_world_substeps(w);
-        sslrl_state mine = s;
-        double moved = 0;
-        for (int step = 0; step < 12; step++) {
-            sslrl_state got = run(w, &still, 1);
-            for (int i = 0; i < n_sub; i++) {
-                sslrl_world_keeper_step(&P, &mine, P.substep);
-                mine.time += P.substep;
-            }
-            assert_memory_equal(mine.keeper, got.keeper, sizeof mine.keeper);
-            moved = hypot(got.keeper[0] - s.keeper[0], got.keeper[1] - s.keeper[1]);
-        }
-        assert_true(moved > 0.2);
-        /* on its ground: the smarter one in the defense area, the confined
-         * one within the goal mouth */
-        if (id == 4)
-            assert_true(sslrl_field_in_defense(&P.field, mine.keeper[0], mine.keeper[1]));
-        else
-            assert_true(fabs(mine.keeper[1]) <= P.field.goal_width / 2);
-        sslrl_world_destroy(w);
-    }
-    /* The SSL model's keeper is an SSL robot: it speeds up and brakes as
-     * the agent does, by at most robot_accel. */
-    sslrl_world_params q;
-    sslrl_world_params_init(&q, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL);
-    assert_true(q.keeper_max_accel == q.robot_accel);
-    sslrl_experiment e4;
-    sslrl_experiment_get(4, &e4);
-    sslrl_state k;
-    assert_int_equal(sslrl_experiment_start(&e4, &q, 5, &k), SSLRL_OK);
-    k.touch_time = 0;
-    k.ball[0] = 2.0;
-    k.ball[1] = -1.5;
-    for (int i = 0; i < 40; i++) {
-        double v0[2] = {k.keeper[2], k.keeper[3]};
-        sslrl_world_keeper_step(&q, &k, q.substep);
-        k.time += q.substep;
-        assert_true(hypot(k.keeper[2] - v0[0], k.keeper[3] - v0[1]) <=
-                    q.keeper_max_accel * q.substep * (1 + 1e-12));
-        assert_true(hypot(k.keeper[2], k.keeper[3]) <= q.keeper_max_speed * (1 + 1e-12));
-    }
-    sslrl_state none = {0};
-    none.keeper[0] = 1.0;
-    sslrl_world_keeper_step(&P, &none, P.substep); /* no keeper: left alone */
-    assert_true(none.keeper[0] == 1.0);
-    sslrl_world_keeper_step(NULL, &none, P.substep);
-}
-
 static void test_save_restore(void **st)
 {
     (void)st;
@@ -949,7 +878,6 @@ int main(void)
         cmocka_unit_test(test_smarter_keeper_blocks_slow_shot),
         cmocka_unit_test(test_same_seed_same_episode),
         cmocka_unit_test(test_ball_lost_in_defense),
-        cmocka_unit_test(test_keeper_step_equals_world),
         cmocka_unit_test(test_save_restore),
         cmocka_unit_test(test_free_ball_equals_ode),
         cmocka_unit_test(test_two_threads),

@@ -2,9 +2,8 @@
  * simulator, through sslrl-server: SSL-Vision packets in, LCM requests to
  * and replies from the server, grSim commands out every frame. Starts come
  * from the fixed evaluation conditions and the project's test seeds, are
- * placed with grSim's replacement packet, the experiment's keeper robot in
- * grSim follows the model's keeper (the project's keeper rules, stepped on
- * what vision sees of the ball), and outcomes are judged by the
+ * placed with grSim's replacement packet, the experiment's keeper is driven
+ * in grSim by the project's keeper rules, and outcomes are judged by the
  * project's own terminal rules. One line per episode, then a summary with
  * its Wilson interval, like sslrl-eval. --shooter plays the hand-written
  * shooter (tools/shooter.c) on the same starts instead of the server.
@@ -31,7 +30,6 @@
 #define FRAMES_PER_DECISION 3    /* one 50 ms decision */
 #define SETTLE_FRAMES 20         /* after a placement */
 #define REPLY_TIMEOUT_MS 40
-#define KEEPER_GAIN 5.0          /* 1/s: the keeper robot's pull towards the model's keeper */
 
 typedef struct options {
     int exp, episodes, first, robot_id, yellow, keeper_id, shooter, quiet;
@@ -54,10 +52,6 @@ typedef struct bridge {
     int have_reply;
     sslrl_skill_reply_t reply;
     track robot, keeper, ball;
-    /* The model's keeper (x, y, vx, vy), stepped on what vision sees of
-     * the ball, and the simulated time it has reached: the keeper robot
-     * follows it. */
-    double model_keeper[4], model_keeper_time;
     FILE *csv;
 } bridge;
 
@@ -179,28 +173,6 @@ static void place(bridge *g, const sslrl_state *s)
     grsim_link_place(&g->link, &pl);
 }
 
-/* The keeper robot's command for frame time t (field frame): the model's
- * keeper is stepped, substep by substep, on the ball and touch that vision
- * gives in s, up to the next frame; the robot is asked for its velocity
- * plus a pull towards its place. So the keeper in grSim keeps to its rules
- * (it brakes to stop at the edge of its ground, where a keeper commanded by
- * its velocity alone overshoots by the lag of grSim's robot, ~0.1 m out of
- * the defense area at ~1 m/s) as far as grSim's robot can follow. */
-static void keeper_command(bridge *g, const sslrl_state *s, double t, double v[2])
-{
-    sslrl_state m = *s;
-    memcpy(m.keeper, g->model_keeper, sizeof m.keeper);
-    const double dt = g->p.substep;
-    while (g->model_keeper_time + dt <= t + 1.0 / FPS + 1e-9) {
-        m.time = g->model_keeper_time;
-        sslrl_world_keeper_step(&g->p, &m, dt);
-        g->model_keeper_time += dt;
-    }
-    memcpy(g->model_keeper, m.keeper, sizeof m.keeper);
-    for (int i = 0; i < 2; i++)
-        v[i] = m.keeper[2 + i] + KEEPER_GAIN * (m.keeper[i] - s->keeper[i]);
-}
-
 /* ---- the server ---------------------------------------------------------------- */
 
 static void on_reply(const lcm_recv_buf_t *rb, const char *channel, const sslrl_skill_reply_t *rp,
@@ -266,9 +238,6 @@ static int play_episode(bridge *g, uint64_t seed, episode_result *res)
     memset(&g->robot, 0, sizeof g->robot);
     memset(&g->keeper, 0, sizeof g->keeper);
     memset(&g->ball, 0, sizeof g->ball);
-    memcpy(g->model_keeper, start.keeper, sizeof g->model_keeper);
-    g->model_keeper[2] = g->model_keeper[3] = 0;
-    g->model_keeper_time = 0;
     const int moving = g->e.moving_ball;
     for (int i = 0; i < SETTLE_FRAMES; i++) {
         /* A moving ball is placed once, then left to slide into rolling. */
@@ -329,7 +298,7 @@ static int play_episode(bridge *g, uint64_t seed, episode_result *res)
                 s.robot[2], armed ? kick_speed : 0);
         if (s.keeper_mode != SSLRL_KEEPER_NONE) {
             double kv[2];
-            keeper_command(g, &s, t, kv);
+            sslrl_world_keeper_velocity(&g->p, &s, 1.0 / FPS, kv);
             command(g, g->o.keeper_id, !g->o.yellow, kv[0], kv[1], 0,
                     g->keeper.n ? g->keeper.x[0][2] : M_PI, 0);
         }

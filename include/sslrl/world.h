@@ -307,15 +307,14 @@ int sslrl_world_step(sslrl_world *w, const sslrl_command *c);
 int sslrl_world_step_ghost(sslrl_world *w, const sslrl_command *c,
                            double *ball_xy, int *n_run);
 
-/* Moves the keeper of s by dt seconds of its policy (the confined or
- * smarter keeper of s->keeper_mode), as sslrl_world_step() moves it each
- * substep: its velocity s->keeper[2..3] turns towards its target within
- * keeper_max_speed and keeper_max_accel, then it moves, stopping at the
- * edge of its ground (the goal mouth, or the defense area). Reads the ball,
- * time and touch of s. For a simulator whose keeper robot follows the
- * model's keeper (sslrl-grsim steps it every substep). Leaves a state
- * without a keeper, a NULL and a dt <= 0 alone. */
-void sslrl_world_keeper_step(const sslrl_world_params *p, sslrl_state *s, double dt);
+/* The keeper's velocity after dt seconds of its policy from state s (the
+ * confined or smarter keeper of s->keeper_mode, as sslrl_world_step()
+ * moves it every substep): towards its target, within keeper_max_speed
+ * and keeper_max_accel, from its velocity s->keeper[2..3]. For a
+ * simulator that drives the keeper by the same rule (sslrl-grsim). Writes
+ * (0, 0) without a keeper. */
+void sslrl_world_keeper_velocity(const sslrl_world_params *p, const sslrl_state *s, double dt,
+                                 double vel[2]);
 
 /* Number of substeps in one decision step. */
 int sslrl_world_substeps(const sslrl_world *w);
