@@ -42,6 +42,8 @@ struct sslrl_skill {
     sslrl__features_cache fc;        /* what the next states' features share */
     double touch2, reach2;           /* squares of sslrl__touch_distance() and
                                         sslrl__body_reach(), once per handle */
+    double body_c, body_s;           /* SSL: the cosine and sine of the decision's
+                                        heading, which the body keeps */
 };
 
 int sslrl_skill_create(const sslrl_experiment *e, const sslrl_world_params *p, const sslrl_mlp *m,
@@ -186,29 +188,49 @@ static void rollout(sslrl_skill *k, const sslrl_state *s, int a)
     sslrl_world_get_state(k->w, &k->next[a]);
 }
 
+/* The first of the substeps from..n_run-1 at which the SSL robot on the
+ * path pushes the ghost's ball, or -1: until then the rollout is the
+ * ghost's. */
+static int first_push(const sslrl_skill *k, int from, int n_run)
+{
+    for (int i = from; i < n_run; i++) {
+        const double *v = &k->robot_vxy[2 * i];
+        const double rv[2] = {0.5 * (v[0] + v[2]), 0.5 * (v[1] + v[3])};
+        if (sslrl__world_ssl_pushes(k->w, k->ghost_at[i].ball, &k->robot_xy[2 * i], k->body_c,
+                                    k->body_s, rv))
+            return i;
+    }
+    return -1;
+}
+
 /* The nine actions first..first+8 of one translation, whose path is the
  * t-th of paths(): the ghost's ball if they cannot touch it; else one ODE
  * rollout for all nine, since turning within a step moves no ball (the
  * paper model's body is round, the SSL model's body keeps the step's
  * first heading). Until the substep at which the robot may first touch
- * the ball, the rollout is the ghost's: it resumes from the ghost's state
- * there. Returns the rollouts run. */
+ * the ball (the SSL robot: first pushes it), the rollout is the ghost's:
+ * it resumes from the ghost's state there. Returns the rollouts run. */
 static int translation(sslrl_skill *k, const sslrl_state *s, int first, int t, const sslrl_state *ghost,
                        int n_run)
 {
     k->robot_xy = k->path_xy[t];
     k->robot_vxy = k->path_vxy[t];
-    const int m = first_touch(k, n_run);
+    const int ssl = k->p.robot_model == SSLRL_ROBOT_SSL;
+    int m = first_touch(k, n_run);
+    if (m >= 0 && ssl)
+        m = first_push(k, m, n_run);
     if (m < 0) {
         fan_out(k, s, ghost, first, n_run);
         return 0;
     }
-    if (m == 0 || k->cmd[first].kick) {
+    /* (a kick here cannot fire: the ball is not at the kicker, or kicked) */
+    sslrl_command c = k->cmd[first];
+    c.kick = 0;
+    if (m == 0 && !ssl) {
         sslrl_world_set_state(k->w, s);
         sslrl_world_step(k->w, &k->cmd[first]);
     } else {
-        sslrl__world_step_resume(k->w, s, &k->cmd[first], m, &k->ghost_at[m], &k->robot_xy[2 * m],
-                                 &k->robot_vxy[2 * m]);
+        sslrl__world_step_resume(k->w, s, &c, m, &k->ghost_at[m], k->robot_xy, k->robot_vxy);
     }
     sslrl_state rep;
     sslrl_world_get_state(k->w, &rep);
@@ -408,6 +430,8 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
     k->turn_n = -1;
     memset(k->first_ok, 0, sizeof k->first_ok);
     if (k->p.robot_model == SSLRL_ROBOT_SSL) {
+        k->body_c = cos(s->robot[2]);
+        k->body_s = sin(s->robot[2]);
         k->turn_n = sslrl__world_step_substeps(k->w);
         for (int j = 0; j < SSLRL_N_OMEGAS; j++)
             sslrl__ssl_turning(&k->p, s, e->omegas[j], k->turn_n, &k->turn_h[j], &k->turn_w[j]);

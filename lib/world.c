@@ -1236,31 +1236,63 @@ static int open_body_touches(const sslrl_world *w, double dx, double dy, double 
     return k;
 }
 
-/* The SSL agent's contact with the ball, its body standing at `at` with
- * its heading's cosine and sine (c, sn) and moving at the translation
- * velocity rv. The heading is the decision step's first (the body's
+/* Is the ball close enough to (x, y) that a body of this reach (centre
+ * distance, sslrl__body_reach()) there may touch it? */
+static int near_body(double reach, const double *ball, double x, double y)
+{
+    double dx = ball[0] - x, dy = ball[1] - y, r = reach + 0.05;
+    return dx * dx + dy * dy < r * r;
+}
+
+/* The parts of the SSL agent's body that push the ball (x, y, vx, vy)
+ * over one substep, the body standing at `at` with its heading's cosine
+ * and sine (c, sn) and moving at the translation velocity rv: those the
+ * ball overlaps and is not already leaving (a separating contact pushes
+ * nothing). The heading is the decision step's first (the body's
  * orientation is sampled once a step, like the kick, so turning within a
  * step moves no ball and every turning rate of a translation shares one
- * rollout). Adds an ODE contact for every part of the body the ball
- * overlaps and is not already leaving (a separating contact pushes
- * nothing); returns how many. */
-static int ssl_robot_contact(sslrl_world *w, const double at[2], double c, double sn,
-                             const double rv[2])
+ * rollout). Fills their outward normals (field frame), depths and
+ * frictions; returns how many. */
+static int ssl_pushes(const sslrl_world *w, const double ball[4], const double at[2], double c,
+                      double sn, const double rv[2], double n[6][2], double depth[6], double mu[6])
 {
     const sslrl_world_params *p = &w->p;
-    const double *ball = w->s.ball;
+    if (!near_body(w->reach, ball, at[0], at[1]))
+        return 0;
     double dx = ball[0] - at[0], dy = ball[1] - at[1];
-    double n[6][2], depth[6], mu[6] = {p->robot_friction};
+    mu[0] = p->robot_friction;
     int k = p->capture_distance > 0 ? open_body_touches(w, dx, dy, c, sn, n, depth, mu)
                                     : closed_body_touch(p, dx, dy, c, sn, n[0], &depth[0]);
     int made = 0;
     for (int i = 0; i < k; i++) {
         if ((ball[2] - rv[0]) * n[i][0] + (ball[3] - rv[1]) * n[i][1] > 0)
             continue;
-        if (made++ == 0)
-            dBodySetLinearVel(w->robot, rv[0], rv[1], 0);
-        add_robot_contact(w, n[i][0], n[i][1], depth[i], mu[i]);
+        n[made][0] = n[i][0];
+        n[made][1] = n[i][1];
+        depth[made] = depth[i];
+        mu[made++] = mu[i];
     }
+    return made;
+}
+
+int sslrl__world_ssl_pushes(const sslrl_world *w, const double ball[4], const double at[2], double c,
+                            double sn, const double rv[2])
+{
+    double n[6][2], depth[6], mu[6];
+    return ssl_pushes(w, ball, at, c, sn, rv, n, depth, mu) > 0;
+}
+
+/* The SSL agent's contact with the ball: an ODE contact for every part of
+ * the body that pushes it (ssl_pushes()); returns how many. */
+static int ssl_robot_contact(sslrl_world *w, const double at[2], double c, double sn,
+                             const double rv[2])
+{
+    double n[6][2], depth[6], mu[6];
+    int made = ssl_pushes(w, w->s.ball, at, c, sn, rv, n, depth, mu);
+    if (made > 0)
+        dBodySetLinearVel(w->robot, rv[0], rv[1], 0);
+    for (int i = 0; i < made; i++)
+        add_robot_contact(w, n[i][0], n[i][1], depth[i], mu[i]);
     return made;
 }
 
@@ -1319,14 +1351,6 @@ static void paper_ball_friction(sslrl_world *w, int kicking)
     }
 }
 
-/* Is the ball close enough to (x, y) that a body of this reach (centre
- * distance, sslrl__body_reach()) there may touch it? */
-static int near_body(double reach, const double *ball, double x, double y)
-{
-    double dx = ball[0] - x, dy = ball[1] - y, r = reach + 0.05;
-    return dx * dx + dy * dy < r * r;
-}
-
 /* The SSL kick: grSim's, the ball's velocity set at once to kick_speed
  * along the heading, less kick_damp of its own speed along it; its
  * sideways speed and its spin stay. */
@@ -1340,13 +1364,14 @@ static void ssl_kick(const sslrl_world_params *p, sslrl_state *s, double heading
 }
 
 /* Where a step resumes: at substep k0 of the step begun in *from, w->s
- * the state at that substep's start, the SSL robot's pose and velocity
- * there (its turning is not needed: contacts take the step's first
- * heading). */
+ * the state at that substep's start; the SSL robot's path over the whole
+ * step (places and velocities at each substep's start and after the
+ * last, from sslrl__robot_paths(); its turning is not needed: contacts
+ * take the step's first heading). */
 typedef struct resume_at {
     const sslrl_state *from;
     int k0;
-    double pos[2], vel[2];
+    const double *xy, *vxy;
 } resume_at;
 
 /* Runs the substeps of one decision; returns how many ran (counting the
@@ -1365,12 +1390,6 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
     const sslrl_state from = at0 ? *at0->from : *s;
     double vel[3], pose[3] = {from.robot[0], from.robot[1], from.robot[2]};
     double rvel[3] = {from.robot_vel[0], from.robot_vel[1], from.robot_vel[2]};
-    if (at0) {
-        pose[0] = at0->pos[0];
-        pose[1] = at0->pos[1];
-        rvel[0] = at0->vel[0];
-        rvel[1] = at0->vel[1];
-    }
     sslrl__command_velocity(from.robot[2], c, vel);
     /* the SSL body's contacts keep the step's first heading */
     const double body_c = ssl ? cos(from.robot[2]) : 0, body_s = ssl ? sin(from.robot[2]) : 0;
@@ -1413,7 +1432,14 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
             states[k] = *s;
         /* The robot over this substep: where it starts, how fast it goes. */
         double rv[3] = {vel[0], vel[1], vel[2]}, at[3];
-        if (ssl) {
+        if (ssl && at0) { /* the path's place, its mean velocity over the substep */
+            const double *xy = &at0->xy[2 * k], *v = &at0->vxy[2 * k];
+            at[0] = xy[0];
+            at[1] = xy[1];
+            rv[0] = 0.5 * (v[0] + v[2]);
+            rv[1] = 0.5 * (v[1] + v[3]);
+            place_kinematic(w->robot, at[0], at[1], p->robot_height / 2, rv[0], rv[1]);
+        } else if (ssl) {
             memcpy(at, pose, sizeof at);
             double nv[3] = {rvel[0], rvel[1], rvel[2]};
             ssl_robot_substep(p, vel, pose, nv);
@@ -1526,16 +1552,27 @@ int sslrl_world_step(sslrl_world *w, const sslrl_command *c)
 }
 
 int sslrl__world_step_resume(sslrl_world *w, const sslrl_state *from, const sslrl_command *c, int k0,
-                             const sslrl_state *at, const double pos[2], const double vel[2])
+                             const sslrl_state *at, const double *xy, const double *vxy)
 {
-    if (!w || !from || !c || !at || c->kick || k0 < 0 || k0 >= w->n_step ||
+    if (!w || !from || !c || !at || !xy || !vxy || c->kick || k0 < 0 || k0 >= w->n_step ||
         at->outcome != SSLRL_OUTCOME_NONE || from->outcome != SSLRL_OUTCOME_NONE)
         return SSLRL_EINVAL;
     ode_thread();
-    const resume_at r = {from, k0, {pos[0], pos[1]}, {vel[0], vel[1]}};
+    const resume_at r = {from, k0, xy, vxy};
     w->s = *at;
-    w->last_n = run_substeps(w, c, 1, NULL, NULL, &r);
-    sslrl__finish_robot(&w->p, &w->s, from, c, w->last_n);
+    const int n = w->last_n = run_substeps(w, c, 1, NULL, NULL, &r);
+    if (w->p.robot_model != SSLRL_ROBOT_SSL) {
+        sslrl__finish_robot(&w->p, &w->s, from, c, n);
+        return SSLRL_OK;
+    }
+    /* sslrl__finish_robot()'s motion: the translation is the path's */
+    sslrl_state *s = &w->s;
+    s->robot[0] = xy[2 * n];
+    s->robot[1] = xy[2 * n + 1];
+    s->robot_vel[0] = vxy[2 * n];
+    s->robot_vel[1] = vxy[2 * n + 1];
+    sslrl__ssl_turning(&w->p, from, c->omega, n, &s->robot[2], &s->robot_vel[2]);
+    sslrl__robot_checks(&w->p, s);
     return SSLRL_OK;
 }
 

@@ -52,13 +52,22 @@ void sslrl__robot_paths(const sslrl_world_params *p, const sslrl_state *s, const
 int sslrl__world_step_ghost_states(sslrl_world *w, const sslrl_command *c, double *ball_xy,
                                    sslrl_state *states, int *n_run);
 /* sslrl_world_step() of a command without a kick from *from, resumed at
- * substep k0 (0 <= k0 < n_step) in state *at with the SSL robot's place
- * and velocity there (from sslrl__robot_paths()): equal, bit for bit, to
- * the whole step when no substep before k0 had the agent touch the ball
- * (each is then the ghost's substep, and *at the ghost's state). Returns
- * SSLRL_OK or SSLRL_EINVAL (a kick, k0 out of range, a terminal state). */
+ * substep k0 (0 <= k0 < n_step) in state *at, with the agent's path over
+ * the whole step from sslrl__robot_paths() (xy, vxy: 2 (n_step + 1)
+ * doubles each; the SSL robot then stands and moves there, the paper
+ * model's is computed as in the step): equal, bit for bit, to the whole
+ * step when no substep before k0 had the agent touch the ball (each is
+ * then the ghost's substep, and *at the ghost's state). Returns SSLRL_OK
+ * or SSLRL_EINVAL (a kick, k0 out of range, a terminal state). */
 int sslrl__world_step_resume(sslrl_world *w, const sslrl_state *from, const sslrl_command *c, int k0,
-                             const sslrl_state *at, const double pos[2], const double vel[2]);
+                             const sslrl_state *at, const double *xy, const double *vxy);
+/* 1 if the SSL agent standing at `at` (its heading's cosine and sine c,
+ * sn; its translation velocity over the substep rv) pushes the ball
+ * (x, y, vx, vy) in a substep of w: the rule by which a step makes its
+ * contacts, without ODE. A step in which no substep's agent pushes the
+ * ghost's ball is the ghost's. */
+int sslrl__world_ssl_pushes(const sslrl_world *w, const double ball[4], const double at[2], double c,
+                            double sn, const double rv[2]);
 /* Centre distance below which a ball may overlap the agent's body: its
  * farthest point from the centre plus the ball's radius. */
 double sslrl__body_reach(const sslrl_world_params *p);
