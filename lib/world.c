@@ -1516,6 +1516,10 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
             s->ball[1] += dt * s->ball[3];
             dBodySetForce(w->ball, 0, 0, 0);
         } else if (!ssl || n_contacts > 0) {
+            /* a kinematic body the ball does not touch need not be stepped
+             * (ODE would only move it; every substep places it again) */
+            hit_robot ? dBodyEnable(w->robot) : dBodyDisable(w->robot);
+            hit_keeper ? dBodyEnable(w->keeper) : dBodyDisable(w->keeper);
             dWorldStep(w->world, dt);
             dJointGroupEmpty(w->contacts);
             const dReal *bp = dBodyGetPosition(w->ball);
