@@ -1090,6 +1090,15 @@ static void place_kinematic(dBodyID b, double x, double y, double z, double vx, 
     dBodySetAngularVel(b, 0, 0, 0);
 }
 
+/* Places the ball's body at the state's ball for a collision test or a
+ * step; returns 1. */
+static int place_ball(sslrl_world *w)
+{
+    dBodySetPosition(w->ball, w->s.ball[0], w->s.ball[1], w->p.ball_radius);
+    dBodySetLinearVel(w->ball, w->s.ball[2], w->s.ball[3], 0);
+    return 1;
+}
+
 /* Ball terminal checks after a substep. */
 static void ball_checks(const sslrl_world_params *p, sslrl_state *s, int hit_keeper)
 {
@@ -1290,7 +1299,7 @@ static int ssl_robot_contact(sslrl_world *w, const double at[2], double c, doubl
     double n[6][2], depth[6], mu[6];
     int made = ssl_pushes(w, w->s.ball, at, c, sn, rv, n, depth, mu);
     if (made > 0)
-        dBodySetLinearVel(w->robot, rv[0], rv[1], 0);
+        place_kinematic(w->robot, at[0], at[1], w->p.robot_height / 2, rv[0], rv[1]);
     for (int i = 0; i < made; i++)
         add_robot_contact(w, n[i][0], n[i][1], depth[i], mu[i]);
     return made;
@@ -1438,7 +1447,6 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
             at[1] = xy[1];
             rv[0] = 0.5 * (v[0] + v[2]);
             rv[1] = 0.5 * (v[1] + v[3]);
-            place_kinematic(w->robot, at[0], at[1], p->robot_height / 2, rv[0], rv[1]);
         } else if (ssl) {
             memcpy(at, pose, sizeof at);
             double nv[3] = {rvel[0], rvel[1], rvel[2]};
@@ -1446,41 +1454,52 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
             for (int i = 0; i < 3; i++)
                 rv[i] = 0.5 * (rvel[i] + nv[i]);
             memcpy(rvel, nv, sizeof rvel);
-            place_kinematic(w->robot, at[0], at[1], p->robot_height / 2, rv[0], rv[1]);
         } else {
             sslrl_world_robot_pose(from.robot, c, k * dt, at);
-            place_kinematic(w->robot, at[0], at[1], p->robot_height / 2, vel[0], vel[1]);
+            rv[0] = vel[0];
+            rv[1] = vel[1];
         }
         int has_keeper = s->keeper_mode != SSLRL_KEEPER_NONE;
-        if (has_keeper) {
+        if (has_keeper)
             keeper_move(p, s, dt);
-            place_kinematic(w->keeper, s->keeper[0], s->keeper[1], p->robot_height / 2, s->keeper[2],
-                            s->keeper[3]);
-        } else {
-            place_kinematic(w->keeper, 0, 0, -10, 0, 0); /* far below the field */
-        }
-        dBodySetPosition(w->ball, s->ball[0], s->ball[1], p->ball_radius);
-        dBodySetLinearVel(w->ball, s->ball[2], s->ball[3], 0);
+        /* ODE's bodies are placed where ODE meets them: in a collision test
+         * or a step (the paper model's ball always: its free step below
+         * reads it back). */
+        int ball_set = !ssl;
+        if (ball_set)
+            place_ball(w);
 
         /* Contacts. Only a ball near a goal line can reach a wall or post
          * before the state turns terminal, and only one near a body can
          * touch it: elsewhere ODE would find no contact. */
         int n_contacts = 0;
-        if (fabs(s->ball[0]) > p->field.length / 2 - 0.1 || fabs(s->ball[1]) > p->field.width / 2 - 0.1)
+        if (fabs(s->ball[0]) > p->field.length / 2 - 0.1 || fabs(s->ball[1]) > p->field.width / 2 - 0.1) {
+            ball_set = ball_set || place_ball(w);
             for (int i = 0; i < w->n_walls; i++)
                 n_contacts += collide_ball(w, w->walls[i], NULL, p->wall_restitution);
+        }
         int hit_robot = 0;
         double gx = s->ball[0] - at[0], gy = s->ball[1] - at[1];
         if (gx * gx + gy * gy < w->min_gap2)
             w->min_gap2 = gx * gx + gy * gy;
-        if (with_robot && near_body(w->reach, s->ball, at[0], at[1]))
-            hit_robot = ssl ? ssl_robot_contact(w, at, body_c, body_s, rv)
-                            : collide_ball(w, w->grobot, w->robot, p->robot_restitution);
-        int hit_keeper = has_keeper && near_body(p->robot_radius + p->ball_radius, s->ball,
-                                                 s->keeper[0], s->keeper[1])
-                             ? collide_ball(w, w->gkeeper, w->keeper, p->robot_restitution)
-                             : 0;
+        if (with_robot && near_body(w->reach, s->ball, at[0], at[1])) {
+            if (ssl) {
+                hit_robot = ssl_robot_contact(w, at, body_c, body_s, rv);
+            } else {
+                place_kinematic(w->robot, at[0], at[1], p->robot_height / 2, rv[0], rv[1]);
+                hit_robot = collide_ball(w, w->grobot, w->robot, p->robot_restitution);
+            }
+        }
+        int hit_keeper = 0;
+        if (has_keeper && near_body(p->robot_radius + p->ball_radius, s->ball, s->keeper[0], s->keeper[1])) {
+            ball_set = ball_set || place_ball(w);
+            place_kinematic(w->keeper, s->keeper[0], s->keeper[1], p->robot_height / 2, s->keeper[2],
+                            s->keeper[3]);
+            hit_keeper = collide_ball(w, w->gkeeper, w->keeper, p->robot_restitution);
+        }
         n_contacts += hit_robot + hit_keeper;
+        if (n_contacts > 0 && !ball_set)
+            place_ball(w);
         if (hit_robot && s->touch_time < 0)
             s->touch_time = s->time;
 
