@@ -9,14 +9,19 @@
  * (with one refinement for kicks, below).
  * It is the code both sslrl-train and sslrl-server run.
  *
- * Fast path: the ball's rollout without the agent is computed once; an
- * action whose swept robot never comes near that ball path shares it and
- * its robot pose comes from the closed form. Actions that may touch the
- * ball are rolled out in ODE, once per distinct translation (theta, v):
- * the robot is round, so its turning rate changes nothing physical. A kick
+ * Fast path: the ball's rollout without the agent (the ghost) is computed
+ * once; an action whose swept robot never comes near that ball path shares
+ * it, and its robot pose comes from the robot's own motion. Actions that
+ * may touch the ball are rolled out in ODE, once per distinct translation
+ * (theta, v): turning within a step moves no ball (the paper robot is
+ * round; the SSL body keeps the step's first heading). Until the substep at
+ * which the robot may first touch the ball, the rollout is the ghost's, so
+ * it resumes from the ghost's state there; for the SSL robot, at the
+ * substep at which it first pushes the ghost's ball (the step's own contact
+ * rule), and a translation that never pushes it shares the ghost. A kick
  * whose ball is at the kicker is followed to its outcome once for all nine
- * kick actions. The result equals a full per-action rollout
- * (sslrl_skill_rollout) bit for bit.
+ * kick actions where their robots cannot meet the ball again. The result
+ * equals a full per-action rollout (sslrl_skill_rollout) bit for bit.
  *
  * Known dynamics also settle the kick one step ahead: for the (at most
  * SSLRL_SKILL_KICK_CHECKS) live next states best aimed at the target from
