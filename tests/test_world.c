@@ -769,6 +769,79 @@ static void test_free_ball_equals_ode(void **st)
     sslrl_world_destroy(b);
 }
 
+/* The SSL push rule (sslrl__world_ssl_pushes, which the lookahead uses to
+ * share the ball's own rollout) against the step itself: a step of the
+ * robot in which no substep's robot pushes the ghost's ball leaves the
+ * ball exactly as the ghost does; one in which some substep's does
+ * changes it. Random robots around the ball (from under the open body to
+ * beyond its reach, any heading, moving at up to 2 m/s), random commands,
+ * both SSL bodies. */
+static void check_push_rule(double capture)
+{
+    sslrl_world_params_init(&P, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL);
+    P.capture_distance = capture;
+    sslrl_world *w = make(&(sslrl_state){.touch_time = -1});
+    sslrl_rng r;
+    sslrl_rng_seed(&r, 91);
+    const int n = sslrl_world_substeps(w);
+    sslrl_state ghost_at[SSLRL_MAX_SUBSTEPS], ghost, full;
+    double ball_xy[2 * SSLRL_MAX_SUBSTEPS], xy[2 * (SSLRL_MAX_SUBSTEPS + 1)], vxy[2 * (SSLRL_MAX_SUBSTEPS + 1)];
+    double *pxy = xy, *pvxy = vxy;
+    int pushed = 0, free_steps = 0;
+    for (int i = 0; i < 600; i++) {
+        sslrl_state s = base_state();
+        s.ball[0] = sslrl_rng_range(&r, -1, 1);
+        s.ball[1] = sslrl_rng_range(&r, -1, 1);
+        if (i % 3 == 0) { /* a rolling ball */
+            s.ball[2] = sslrl_rng_range(&r, -1, 1);
+            s.ball[3] = sslrl_rng_range(&r, -1, 1);
+            s.ball_roll[0] = s.ball[2];
+            s.ball_roll[1] = s.ball[3];
+        }
+        double d = sslrl_rng_range(&r, 0.05, 0.2), a = sslrl_rng_range(&r, -M_PI, M_PI);
+        s.robot[0] = s.ball[0] - d * cos(a);
+        s.robot[1] = s.ball[1] - d * sin(a);
+        s.robot[2] = sslrl_rng_range(&r, -M_PI, M_PI);
+        double v = sslrl_rng_range(&r, 0, 2), dir = sslrl_rng_range(&r, -M_PI, M_PI);
+        s.robot_vel[0] = v * cos(dir);
+        s.robot_vel[1] = v * sin(dir);
+        const sslrl_command c = {sslrl_rng_range(&r, -M_PI, M_PI), sslrl_rng_range(&r, 0, 2),
+                                 sslrl_rng_range(&r, -3, 3), 0};
+        const sslrl_command still = {0, 0, 0, 0};
+        int n_run;
+        assert_int_equal(sslrl_world_set_state(w, &s), SSLRL_OK);
+        assert_int_equal(sslrl__world_step_ghost_states(w, &still, ball_xy, ghost_at, &n_run), SSLRL_OK);
+        sslrl_world_get_state(w, &ghost);
+        sslrl__robot_paths(&P, &s, &c, 1, n, &pxy, &pvxy);
+        int pushes = 0;
+        for (int k = 0; k < n_run && !pushes; k++) {
+            const double rv[2] = {0.5 * (vxy[2 * k] + vxy[2 * k + 2]), 0.5 * (vxy[2 * k + 1] + vxy[2 * k + 3])};
+            pushes = sslrl__world_ssl_pushes(w, ghost_at[k].ball, &xy[2 * k], cos(s.robot[2]), sin(s.robot[2]), rv);
+        }
+        assert_int_equal(sslrl_world_set_state(w, &s), SSLRL_OK);
+        assert_int_equal(sslrl_world_step(w, &c), SSLRL_OK);
+        sslrl_world_get_state(w, &full);
+        const int same = memcmp(full.ball, ghost.ball, sizeof full.ball) == 0 &&
+                         memcmp(full.ball_roll, ghost.ball_roll, sizeof full.ball_roll) == 0;
+        if (pushes == same)
+            fail_msg("capture %g, state %d: the rule says %s, the step %s the ball", capture, i,
+                     pushes ? "push" : "no push", same ? "leaves" : "moves");
+        pushed += pushes;
+        free_steps += !pushes;
+    }
+    /* both cases, often */
+    assert_true(pushed > 100);
+    assert_true(free_steps > 100);
+    sslrl_world_destroy(w);
+}
+
+static void test_ssl_push_rule_matches_the_step(void **st)
+{
+    (void)st;
+    check_push_rule(sqrt(0.0945 * 0.0945 - 0.072 * 0.072)); /* the open body */
+    check_push_rule(0);                                     /* the closed body */
+}
+
 /* Where a ball left alone comes to rest out of every robot's reach: deep
  * in the defense area (Division B: 1 m deep, 2 m wide, at x = 4.5). */
 static void test_ball_lost_in_defense(void **st)
@@ -880,6 +953,7 @@ int main(void)
         cmocka_unit_test(test_ball_lost_in_defense),
         cmocka_unit_test(test_save_restore),
         cmocka_unit_test(test_free_ball_equals_ode),
+        cmocka_unit_test_teardown(test_ssl_push_rule_matches_the_step, setup), /* back to the paper model */
         cmocka_unit_test(test_two_threads),
     };
     return cmocka_run_group_tests(tests, setup, NULL);
