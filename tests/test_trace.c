@@ -268,6 +268,23 @@ static void test_command_encode(void **state)
     assert_int_equal(grsim_encode_command(&c, 0, buf, 10), 0);
 }
 
+/* The bridge's command heading: the heading half a frame on, the turning
+ * rate moving towards the commanded one within its acceleration. */
+static void test_command_heading(void **state)
+{
+    (void)state;
+    const double fps = 60, alpha = 33;
+    /* not turning: the heading itself */
+    assert_true(grsim_command_heading(1.0, 0, 0, alpha, fps) == 1.0);
+    /* turning steadily at 2 rad/s: a sixtieth of a second on, half of it */
+    assert_float_equal(grsim_command_heading(1.0, 2, 2, alpha, fps), 1.0 + 2.0 / 120, 1e-15);
+    /* from rest, asked for 10 rad/s: the rate grows by at most 33 / 60 in a frame */
+    assert_float_equal(grsim_command_heading(0.0, 0, 10, alpha, fps), 0.5 / 60 * 0.5 * (33.0 / 60), 1e-15);
+    assert_float_equal(grsim_command_heading(0.0, 0, -10, alpha, fps), -0.5 / 60 * 0.5 * (33.0 / 60), 1e-15);
+    /* braking a turn: within reach, the commanded rate */
+    assert_float_equal(grsim_command_heading(0.0, 0.2, 0, alpha, fps), 0.5 / 60 * 0.5 * 0.2, 1e-15);
+}
+
 static void test_placement_encode(void **state)
 {
     (void)state;
@@ -310,6 +327,7 @@ int main(void)
         cmocka_unit_test(test_vision_damaged),
         cmocka_unit_test(test_command_encode),
         cmocka_unit_test(test_placement_encode),
+        cmocka_unit_test(test_command_heading),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -122,6 +122,19 @@ int grsim_link_frame(grsim_link *l, grsim_frame *f);
 int grsim_link_command(grsim_link *l, const grsim_command *c);
 int grsim_link_place(grsim_link *l, const grsim_placement *p);
 
+/* The heading at which to turn a field-frame velocity into grSim's
+ * robot-frame command for the next frame (fps frames a second): grSim
+ * holds the command in the robot's frame while the robot turns, so the
+ * frame's motion follows the heading half a frame on. The robot turns at
+ * w (vision's rate) and moves towards the commanded omega by at most
+ * alpha (rad/s^2). */
+static inline double grsim_command_heading(double h, double w, double omega, double alpha, double fps)
+{
+    const double lim = alpha / fps, dw = omega - w;
+    const double w_next = w + (dw > lim ? lim : dw < -lim ? -lim : dw);
+    return h + 0.5 / fps * 0.5 * (w + w_next);
+}
+
 /* The velocity at the newest of three samples 1/fps apart (a, b, c, newest
  * first): exact under constant acceleration. */
 static inline double grsim_velocity3(double a, double b, double c, double fps)

@@ -294,8 +294,9 @@ static int play_episode(bridge *g, uint64_t seed, episode_result *res)
             speed = hypot(vx, vy);
             armed = kick && !kicked;
         }
-        command(g, g->o.robot_id, g->o.yellow, speed * cos(field_dir), speed * sin(field_dir), omega,
-                s.robot[2], armed ? kick_speed : 0);
+        const double h = grsim_command_heading(s.robot[2], s.robot_vel[2], omega, g->p.robot_alpha, FPS);
+        command(g, g->o.robot_id, g->o.yellow, speed * cos(field_dir), speed * sin(field_dir), omega, h,
+                armed ? kick_speed : 0);
         if (s.keeper_mode != SSLRL_KEEPER_NONE) {
             double kv[2];
             sslrl_world_keeper_velocity(&g->p, &s, 1.0 / FPS, kv);
