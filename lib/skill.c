@@ -193,13 +193,10 @@ static void rollout(sslrl_skill *k, const sslrl_state *s, int a)
  * ghost's. */
 static int first_push(const sslrl_skill *k, int from, int n_run)
 {
-    for (int i = from; i < n_run; i++) {
-        const double *v = &k->robot_vxy[2 * i];
-        const double rv[2] = {0.5 * (v[0] + v[2]), 0.5 * (v[1] + v[3])};
-        if (sslrl__world_ssl_pushes(k->w, k->ghost_at[i].ball, &k->robot_xy[2 * i], k->body_c,
-                                    k->body_s, rv))
+    for (int i = from; i < n_run; i++)
+        if (sslrl__world_ssl_pushes(k->w, k->ghost_at[i].ball, k->robot_xy, k->robot_vxy, i, k->body_c,
+                                    k->body_s))
             return i;
-    }
     return -1;
 }
 

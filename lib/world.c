@@ -1091,12 +1091,25 @@ static void place_kinematic(dBodyID b, double x, double y, double z, double vx, 
 }
 
 /* Places the ball's body at the state's ball for a collision test or a
- * step; returns 1. */
-static int place_ball(sslrl_world *w)
+ * step, unless *set says it is there already. */
+static void place_ball(sslrl_world *w, int *set)
 {
+    if (*set)
+        return;
     dBodySetPosition(w->ball, w->s.ball[0], w->s.ball[1], w->p.ball_radius);
     dBodySetLinearVel(w->ball, w->s.ball[2], w->s.ball[3], 0);
-    return 1;
+    *set = 1;
+}
+
+/* The SSL robot at substep k of a path (sslrl__robot_paths()): its place
+ * at the substep's start and its mean velocity over the substep. */
+static void path_substep(const double *xy, const double *vxy, int k, double at[2], double rv[2])
+{
+    const double *v = &vxy[2 * k];
+    at[0] = xy[2 * k];
+    at[1] = xy[2 * k + 1];
+    rv[0] = 0.5 * (v[0] + v[2]);
+    rv[1] = 0.5 * (v[1] + v[3]);
 }
 
 /* Ball terminal checks after a substep. */
@@ -1284,10 +1297,11 @@ static int ssl_pushes(const sslrl_world *w, const double ball[4], const double a
     return made;
 }
 
-int sslrl__world_ssl_pushes(const sslrl_world *w, const double ball[4], const double at[2], double c,
-                            double sn, const double rv[2])
+int sslrl__world_ssl_pushes(const sslrl_world *w, const double ball[4], const double *xy,
+                            const double *vxy, int k, double c, double sn)
 {
-    double n[6][2], depth[6], mu[6];
+    double at[2], rv[2], n[6][2], depth[6], mu[6];
+    path_substep(xy, vxy, k, at, rv);
     return ssl_pushes(w, ball, at, c, sn, rv, n, depth, mu) > 0;
 }
 
@@ -1441,12 +1455,8 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
             states[k] = *s;
         /* The robot over this substep: where it starts, how fast it goes. */
         double rv[3] = {vel[0], vel[1], vel[2]}, at[3];
-        if (ssl && at0) { /* the path's place, its mean velocity over the substep */
-            const double *xy = &at0->xy[2 * k], *v = &at0->vxy[2 * k];
-            at[0] = xy[0];
-            at[1] = xy[1];
-            rv[0] = 0.5 * (v[0] + v[2]);
-            rv[1] = 0.5 * (v[1] + v[3]);
+        if (ssl && at0) {
+            path_substep(at0->xy, at0->vxy, k, at, rv);
         } else if (ssl) {
             memcpy(at, pose, sizeof at);
             double nv[3] = {rvel[0], rvel[1], rvel[2]};
@@ -1465,16 +1475,16 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
         /* ODE's bodies are placed where ODE meets them: in a collision test
          * or a step (the paper model's ball always: its free step below
          * reads it back). */
-        int ball_set = !ssl;
-        if (ball_set)
-            place_ball(w);
+        int ball_set = 0;
+        if (!ssl)
+            place_ball(w, &ball_set);
 
         /* Contacts. Only a ball near a goal line can reach a wall or post
          * before the state turns terminal, and only one near a body can
          * touch it: elsewhere ODE would find no contact. */
         int n_contacts = 0;
         if (fabs(s->ball[0]) > p->field.length / 2 - 0.1 || fabs(s->ball[1]) > p->field.width / 2 - 0.1) {
-            ball_set = ball_set || place_ball(w);
+            place_ball(w, &ball_set);
             for (int i = 0; i < w->n_walls; i++)
                 n_contacts += collide_ball(w, w->walls[i], NULL, p->wall_restitution);
         }
@@ -1492,14 +1502,14 @@ static int run_substeps(sslrl_world *w, const sslrl_command *c, int with_robot, 
         }
         int hit_keeper = 0;
         if (has_keeper && near_body(p->robot_radius + p->ball_radius, s->ball, s->keeper[0], s->keeper[1])) {
-            ball_set = ball_set || place_ball(w);
+            place_ball(w, &ball_set);
             place_kinematic(w->keeper, s->keeper[0], s->keeper[1], p->robot_height / 2, s->keeper[2],
                             s->keeper[3]);
             hit_keeper = collide_ball(w, w->gkeeper, w->keeper, p->robot_restitution);
         }
         n_contacts += hit_robot + hit_keeper;
-        if (n_contacts > 0 && !ball_set)
-            place_ball(w);
+        if (n_contacts > 0)
+            place_ball(w, &ball_set);
         if (hit_robot && s->touch_time < 0)
             s->touch_time = s->time;
 

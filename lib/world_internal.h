@@ -61,13 +61,13 @@ int sslrl__world_step_ghost_states(sslrl_world *w, const sslrl_command *c, doubl
  * or SSLRL_EINVAL (a kick, k0 out of range, a terminal state). */
 int sslrl__world_step_resume(sslrl_world *w, const sslrl_state *from, const sslrl_command *c, int k0,
                              const sslrl_state *at, const double *xy, const double *vxy);
-/* 1 if the SSL agent standing at `at` (its heading's cosine and sine c,
- * sn; its translation velocity over the substep rv) pushes the ball
- * (x, y, vx, vy) in a substep of w: the rule by which a step makes its
- * contacts, without ODE. A step in which no substep's agent pushes the
- * ghost's ball is the ghost's. */
-int sslrl__world_ssl_pushes(const sslrl_world *w, const double ball[4], const double at[2], double c,
-                            double sn, const double rv[2]);
+/* 1 if the SSL agent at substep k of its path (xy, vxy from
+ * sslrl__robot_paths(); its heading's cosine and sine c, sn, the step's
+ * first) pushes the ball (x, y, vx, vy) in that substep of w: the rule by
+ * which a step makes its contacts, without ODE. A step in which no
+ * substep's agent pushes the ghost's ball is the ghost's. */
+int sslrl__world_ssl_pushes(const sslrl_world *w, const double ball[4], const double *xy,
+                            const double *vxy, int k, double c, double sn);
 /* Centre distance below which a ball may overlap the agent's body: its
  * farthest point from the centre plus the ball's radius. */
 double sslrl__body_reach(const sslrl_world_params *p);

@@ -814,10 +814,8 @@ static void check_push_rule(double capture)
         sslrl_world_get_state(w, &ghost);
         sslrl__robot_paths(&P, &s, &c, 1, n, &pxy, &pvxy);
         int pushes = 0;
-        for (int k = 0; k < n_run && !pushes; k++) {
-            const double rv[2] = {0.5 * (vxy[2 * k] + vxy[2 * k + 2]), 0.5 * (vxy[2 * k + 1] + vxy[2 * k + 3])};
-            pushes = sslrl__world_ssl_pushes(w, ghost_at[k].ball, &xy[2 * k], cos(s.robot[2]), sin(s.robot[2]), rv);
-        }
+        for (int k = 0; k < n_run && !pushes; k++)
+            pushes = sslrl__world_ssl_pushes(w, ghost_at[k].ball, xy, vxy, k, cos(s.robot[2]), sin(s.robot[2]));
         assert_int_equal(sslrl_world_set_state(w, &s), SSLRL_OK);
         assert_int_equal(sslrl_world_step(w, &c), SSLRL_OK);
         sslrl_world_get_state(w, &full);
