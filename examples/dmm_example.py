@@ -3,11 +3,14 @@
 
 A team's decision-making module (its "AI process") sends the world state to
 sslrl-server and gets back the robot command of the learned shooting skill.
-This example sends one made-up state and prints the command. With
---choose-shooter it asks the skill for two robots of the same team (robot
-0 half a metre behind the ball, robot 1 at the ball facing the goal) and
-picks as the shooter the one whose reply has the lower predicted
-cost-to-go (`value`): the ranking a DMM may read from it (docs/SERVER.md).
+This example sends one made-up state and prints the command, and what the
+reply says the skill can expect from here: the chance of a goal and the
+time to the skill's end, which the weights file's value calibration gives
+(docs/SERVER.md). With --choose-shooter it asks the skill for two robots
+of the same team (robot 0 half a metre behind the ball, robot 1 at the
+ball facing the goal) and picks as the shooter the one with the higher
+chance of a goal, or, if the weights carry no calibration, the lower
+`value` (a ranking of positions within one skill).
 
 Needs the `lcm` package from PyPI and the Python bindings of the
 repository's message types. `make venv` puts the package into a virtual
@@ -82,7 +85,7 @@ def main():
     ap.add_argument("--attack-sign", type=int, default=1, choices=(1, -1))
     ap.add_argument("--timeout", type=float, default=5.0, help="seconds")
     ap.add_argument("--choose-shooter", action="store_true",
-                    help="ask for robots 0 and 1 and pick the one with the lower value")
+                    help="ask for robots 0 and 1 and pick the one more likely to score")
     args = ap.parse_args()
 
     tx = lcm.LCM(args.request_url)
@@ -127,17 +130,23 @@ def main():
     if name in ("ok", "late"):
         print("  command (robot frame): vx %.3f m/s  vy %.3f m/s  omega %.3f rad/s"
               % (reply.vx, reply.vy, reply.omega))
-        print("  kick %s (%.2f m/s)  action %d  predicted cost-to-go %.4f"
+        print("  kick %s (%.2f m/s)  action %d  value %.4f"
               % ("yes" if reply.kick else "no", reply.kick_speed, reply.action, reply.value))
+        if reply.goal_chance >= 0:
+            print("  chance of a goal %.2f, about %.1f s to the skill's end, expected cost-to-go %.3f"
+                  % (reply.goal_chance, reply.time_to_end, reply.expected_cost))
+        else:
+            print("  the weights carry no value calibration: value only ranks positions")
         print("  server: %d us queued, %d us deciding" % (reply.queue_us, reply.compute_us))
     return 0 if name == "ok" else 2
 
 
 def choose_shooter(ask):
-    """Robot 0 behind the ball, robot 1 at it: the lower value shoots. The
-    value ranks positions within one skill (0 a kick the lookahead followed
-    into the goal, 1 a certain failure); it is not a calibrated chance."""
-    values = {}
+    """Robot 0 behind the ball, robot 1 at it: the one more likely to score
+    shoots. Without a calibration in the weights (goal_chance -1) the lower
+    value shoots: it ranks positions within one skill (0 a kick the
+    lookahead followed into the goal, 1 a certain failure) but is no chance."""
+    replies = {}
     for robot_id, at_ball in ((0, False), (1, True)):
         reply, _ = ask(robot_id, at_ball)
         if reply is None:
@@ -145,11 +154,16 @@ def choose_shooter(ask):
         if STATUS[reply.status] not in ("ok", "late"):
             print("robot %d: status %d" % (robot_id, reply.status), file=sys.stderr)
             return 2
-        values[robot_id] = reply.value
-        print("robot %d: predicted cost-to-go %.4f, kick %s"
-              % (robot_id, reply.value, "yes" if reply.kick else "no"))
-    shooter = min(values, key=values.get)
-    print("robot %d shoots (the lower predicted cost-to-go)" % shooter)
+        replies[robot_id] = reply
+        chance = (", chance of a goal %.2f" % reply.goal_chance) if reply.goal_chance >= 0 else ""
+        print("robot %d: value %.4f%s, kick %s"
+              % (robot_id, reply.value, chance, "yes" if reply.kick else "no"))
+    if all(r.goal_chance >= 0 for r in replies.values()):
+        shooter = max(replies, key=lambda i: (replies[i].goal_chance, -replies[i].value))
+        print("robot %d shoots (the higher chance of a goal)" % shooter)
+    else:
+        shooter = min(replies, key=lambda i: replies[i].value)
+        print("robot %d shoots (the lower value)" % shooter)
     return 0
 
 

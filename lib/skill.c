@@ -44,6 +44,7 @@ struct sslrl_skill {
                                         sslrl__body_reach(), once per handle */
     double body_c, body_s;           /* SSL: the cosine and sine of the decision's
                                         heading, which the body keeps */
+    sslrl_value_calibration calib;   /* n = 0: none */
 };
 
 int sslrl_skill_create(const sslrl_experiment *e, const sslrl_world_params *p, const sslrl_mlp *m,
@@ -414,6 +415,19 @@ static int mark_unsafe(sslrl_skill *k, const sslrl_state *s, int n_live)
     return n_keep > 0 ? n_keep : n_safe;
 }
 
+/* The calibration's reading of d->value at s (-1 each without one). */
+static void describe_value(const sslrl_skill *k, const sslrl_state *s, sslrl_decision *d)
+{
+    if (k->calib.n == 0) {
+        d->cost = d->goal_chance = d->time_to_end = -1;
+        return;
+    }
+    sslrl_value_estimate v = sslrl_value_calibration_apply(&k->calib, d->value, s->time);
+    d->cost = v.cost;
+    d->goal_chance = v.goal;
+    d->time_to_end = v.steps * k->p.decision_step;
+}
+
 int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out)
 {
     if (!k || !s || !out || s->outcome != SSLRL_OUTCOME_NONE ||
@@ -509,6 +523,7 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
     }
     out->action = best;
     out->value = k->q[best];
+    describe_value(k, s, out);
     out->command = k->cmd[best];
     out->n_rollouts = rollouts;
     return SSLRL_OK;
@@ -572,6 +587,17 @@ int sslrl_skill_play(sslrl_skill *k, uint64_t seed, double epsilon, sslrl_rng *r
 
 /* ---- loading ------------------------------------------------------------- */
 
+int sslrl_skill_set_calibration(sslrl_skill *k, const sslrl_value_calibration *c)
+{
+    if (!k || (c && sslrl_value_calibration_check(c, NULL, 0) != SSLRL_OK))
+        return SSLRL_EINVAL;
+    if (c)
+        k->calib = *c;
+    else
+        k->calib.n = 0;
+    return SSLRL_OK;
+}
+
 int sslrl_skill_load(const char *path, int expect_experiment, sslrl_skill **out,
                      sslrl_weights_meta *meta, char *err, size_t errlen)
 {
@@ -597,6 +623,8 @@ int sslrl_skill_load(const char *path, int expect_experiment, sslrl_skill **out,
         rc = SSLRL_EFORMAT;
     } else if ((rc = sslrl_skill_create(&e, &md.world, m, md.train.gamma, &k)) != SSLRL_OK) {
         sslrl__say(err, errlen, "%s: cannot build the skill: %s", path, sslrl_strerror(rc));
+    } else {
+        k->calib = md.calib; /* checked by the loader */
     }
     sslrl_mlp_destroy(m);
     if (rc != SSLRL_OK)

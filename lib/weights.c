@@ -325,6 +325,130 @@ static int feature_count(int experiment, const sslrl_world_params *w)
     return sslrl_experiment_for_world(experiment, w, &e) == SSLRL_OK ? e.n_features : -1;
 }
 
+/* ---- the value calibration (version 4) ------------------------------------- */
+
+#define CALIB_HEAD_BYTES 16 /* u32 knots, i32 episodes, u64 first seed */
+#define CALIB_KNOT_BYTES 40 /* time, value, cost, goal, steps */
+#define FIRST_CALIB_VERSION 4
+
+int sslrl_value_calibration_check(const sslrl_value_calibration *c, char *why, size_t n)
+{
+    char none[1];
+    if (!why || n == 0) {
+        why = none;
+        n = sizeof none;
+    }
+    if (!c) {
+        snprintf(why, n, "no calibration");
+        return SSLRL_EINVAL;
+    }
+    if (c->n < 0 || c->n > SSLRL_CALIBRATION_MAX_KNOTS) {
+        snprintf(why, n, "%d knots, not in 0..%d", c->n, SSLRL_CALIBRATION_MAX_KNOTS);
+        return SSLRL_EINVAL;
+    }
+    if (c->episodes < 0 || (c->n > 0 && c->episodes == 0)) {
+        snprintf(why, n, "fitted on %d episodes", c->episodes);
+        return SSLRL_EINVAL;
+    }
+    const struct { const char *name; const double *v; double lo, hi; } col[] = {
+        {"time", c->time, 0, 1000}, {"value", c->value, 0, 1}, {"cost", c->cost, 0, 100},
+        {"goal", c->goal, 0, 1},    {"steps", c->steps, 0, 1e6},
+    };
+    for (int k = 0; k < c->n; k++) {
+        for (size_t j = 0; j < N_OF(col); j++) {
+            double v = col[j].v[k];
+            if (!(v >= col[j].lo && v <= col[j].hi)) {
+                snprintf(why, n, "knot %d: %s = %g is outside [%g, %g]", k, col[j].name, v,
+                         col[j].lo, col[j].hi);
+                return SSLRL_EINVAL;
+            }
+        }
+        if (k == 0 && c->time[0] != 0) {
+            snprintf(why, n, "knot 0: time %g, the first group must start at 0", c->time[0]);
+            return SSLRL_EINVAL;
+        }
+        if (k == 0 || c->time[k] != c->time[k - 1]) {
+            if (k > 0 && c->time[k] < c->time[k - 1]) {
+                snprintf(why, n, "knot %d: time %g decreases (knot %d: %g)", k, c->time[k], k - 1,
+                         c->time[k - 1]);
+                return SSLRL_EINVAL;
+            }
+            continue; /* a new group */
+        }
+        if (!(c->value[k] > c->value[k - 1])) {
+            snprintf(why, n, "knot %d: value %g does not increase (knot %d: %g)", k, c->value[k],
+                     k - 1, c->value[k - 1]);
+            return SSLRL_EINVAL;
+        }
+        if (c->cost[k] < c->cost[k - 1]) {
+            snprintf(why, n, "knot %d: cost %g decreases (knot %d: %g)", k, c->cost[k], k - 1,
+                     c->cost[k - 1]);
+            return SSLRL_EINVAL;
+        }
+    }
+    return SSLRL_OK;
+}
+
+sslrl_value_estimate sslrl_value_calibration_apply(const sslrl_value_calibration *c, double v,
+                                                   double t)
+{
+    /* the group: the last time at or before t (the first if none) */
+    int from = 0;
+    for (int k = 1; k < c->n; k++)
+        if (c->time[k] != c->time[k - 1] && c->time[k] <= t)
+            from = k;
+    int to = from + 1;
+    while (to < c->n && c->time[to] == c->time[from])
+        to++;
+    int hi = from;
+    while (hi < to && c->value[hi] < v)
+        hi++;
+    int lo = hi;
+    double w = 0;
+    if (hi == to) {
+        lo = hi = to - 1;
+    } else if (hi > from) {
+        lo = hi - 1;
+        w = (v - c->value[lo]) / (c->value[hi] - c->value[lo]);
+    }
+    sslrl_value_estimate e = {
+        c->cost[lo] + w * (c->cost[hi] - c->cost[lo]),
+        c->goal[lo] + w * (c->goal[hi] - c->goal[lo]),
+        c->steps[lo] + w * (c->steps[hi] - c->steps[lo]),
+    };
+    return e;
+}
+
+static void put_calib(uint8_t **p, const sslrl_value_calibration *c)
+{
+    put_u32(p, (uint32_t)c->n);
+    put_u32(p, (uint32_t)c->episodes);
+    put_u64(p, c->first_seed);
+    for (int k = 0; k < c->n; k++) {
+        put_f64(p, c->time[k]);
+        put_f64(p, c->value[k]);
+        put_f64(p, c->cost[k]);
+        put_f64(p, c->goal[k]);
+        put_f64(p, c->steps[k]);
+    }
+}
+
+/* The knot count is checked by check_layout(). */
+static void get_calib(const uint8_t **p, sslrl_value_calibration *c)
+{
+    memset(c, 0, sizeof *c);
+    c->n = (int)get_u32(p);
+    c->episodes = as_int(get_u32(p));
+    c->first_seed = get_u64(p);
+    for (int k = 0; k < c->n; k++) {
+        c->time[k] = get_f64(p);
+        c->value[k] = get_f64(p);
+        c->cost[k] = get_f64(p);
+        c->goal[k] = get_f64(p);
+        c->steps[k] = get_f64(p);
+    }
+}
+
 /* ---- save ------------------------------------------------------------------ */
 
 static int write_all(int fd, const uint8_t *p, size_t n)
@@ -372,11 +496,13 @@ int sslrl_weights_save(const char *path, const sslrl_mlp *m, const sslrl_weights
     put_world(&pp, &meta->world);
     char why[192];
     if (get_world(&cp, &w) != NULL || sslrl_world_params_validate(&w, NULL, 0) != SSLRL_OK ||
-        meta_problem(&meta->train, why, sizeof why))
+        meta_problem(&meta->train, why, sizeof why) ||
+        sslrl_value_calibration_check(&meta->calib, NULL, 0) != SSLRL_OK)
         return SSLRL_EINVAL;
 
     const size_t np = sslrl_mlp_n_params(m);
-    const size_t total = FIXED_BYTES + 4 * (size_t)n_layers + 16 * (size_t)n_in + 8 * np + 4;
+    const size_t total = FIXED_BYTES + 4 * (size_t)n_layers + 16 * (size_t)n_in + 8 * np +
+                         CALIB_HEAD_BYTES + CALIB_KNOT_BYTES * (size_t)meta->calib.n + 4;
     double *off = malloc((size_t)n_in * sizeof *off), *sc = malloc((size_t)n_in * sizeof *sc);
     uint8_t *buf = malloc(total);
     char *tmp = malloc(strlen(path) + sizeof ".tmpXXXXXX");
@@ -402,6 +528,7 @@ int sslrl_weights_save(const char *path, const sslrl_mlp *m, const sslrl_weights
     const double *prm = sslrl_mlp_params_const(m);
     for (size_t i = 0; i < np; i++)
         put_f64(&p, prm[i]);
+    put_calib(&p, &meta->calib);
     put_u32(&p, crc32_ieee(buf, (size_t)(p - buf)));
 
     strcpy(tmp, path);
@@ -487,7 +614,7 @@ static int read_file(const char *path, uint8_t **buf, size_t *len, char *err, si
 
 /* Checks the structure and the checksum of a whole file; fills the shape. */
 static int check_layout(const char *path, const uint8_t *buf, size_t len, int *n_layers,
-                        int *sizes, size_t *n_params, char *err, size_t errlen)
+                        int *sizes, size_t *n_params, int *has_calib, char *err, size_t errlen)
 {
     if (len < MAGIC_LEN) {
         if (len == 0) {
@@ -510,9 +637,10 @@ static int check_layout(const char *path, const uint8_t *buf, size_t len, int *n
         return SSLRL_ETRUNCATED;
     }
     uint32_t version = peek_u32(buf, OFF_VERSION);
-    if (version != SSLRL_WEIGHTS_VERSION) {
-        sslrl__say(err, errlen, "%s: format version %u, this build reads version %d%s", path, version,
-                SSLRL_WEIGHTS_VERSION, version == 2 ? " (tools/weights-upgrade rewrites version 2)" : "");
+    if (version != SSLRL_WEIGHTS_VERSION && version != FIRST_CALIB_VERSION - 1) {
+        sslrl__say(err, errlen, "%s: format version %u, this build reads versions %d and %d%s", path,
+                version, FIRST_CALIB_VERSION - 1, SSLRL_WEIGHTS_VERSION,
+                version == 2 ? " (tools/weights-upgrade rewrites version 2)" : "");
         return SSLRL_EVERSION;
     }
     if (len < FIXED_BYTES) {
@@ -541,7 +669,22 @@ static int check_layout(const char *path, const uint8_t *buf, size_t len, int *n
         if (l > 0)
             np += (size_t)sizes[l] * ((size_t)sizes[l - 1] + 1);
     }
-    const size_t want = FIXED_BYTES + 4 * (size_t)nl + 16 * (size_t)sizes[0] + 8 * np + 4;
+    size_t want = FIXED_BYTES + 4 * (size_t)nl + 16 * (size_t)sizes[0] + 8 * np + 4;
+    *has_calib = version >= FIRST_CALIB_VERSION;
+    if (*has_calib) {
+        if (len < want) { /* the knot count lies where a version 3 file has its checksum */
+            sslrl__say(err, errlen, "%s: truncated: %zu bytes, ends before the calibration", path,
+                       len);
+            return SSLRL_ETRUNCATED;
+        }
+        uint32_t knots = peek_u32(buf, want - 4);
+        if (knots > SSLRL_CALIBRATION_MAX_KNOTS) {
+            sslrl__say(err, errlen, "%s: calibration of %u knots, not in 0..%d", path, knots,
+                       SSLRL_CALIBRATION_MAX_KNOTS);
+            return SSLRL_EFORMAT;
+        }
+        want += CALIB_HEAD_BYTES + CALIB_KNOT_BYTES * (size_t)knots;
+    }
     if (len < want) {
         sslrl__say(err, errlen, "%s: truncated: %zu bytes, the header implies %zu", path, len, want);
         return SSLRL_ETRUNCATED;
@@ -567,7 +710,8 @@ static int parse(const char *path, const uint8_t *buf, size_t len, int expect, i
 {
     int n_layers, sizes[SSLRL_MLP_MAX_LAYERS];
     size_t np;
-    int rc = check_layout(path, buf, len, &n_layers, sizes, &np, err, errlen);
+    int has_calib;
+    int rc = check_layout(path, buf, len, &n_layers, sizes, &np, &has_calib, err, errlen);
     if (rc != SSLRL_OK)
         return rc;
 
@@ -637,6 +781,14 @@ static int parse(const char *path, const uint8_t *buf, size_t len, int expect, i
         if (!(fabs(prm[i]) <= MAX_PARAM)) {
             sslrl__say(err, errlen, "%s: parameter %zu = %g is not finite or beyond +-%g", path, i,
                     prm[i], MAX_PARAM);
+            sslrl_mlp_destroy(m);
+            return SSLRL_EFORMAT;
+        }
+    }
+    if (has_calib) {
+        get_calib(&p, &mt.calib);
+        if (sslrl_value_calibration_check(&mt.calib, why, sizeof why) != SSLRL_OK) {
+            sslrl__say(err, errlen, "%s: calibration: %s", path, why);
             sslrl_mlp_destroy(m);
             return SSLRL_EFORMAT;
         }

@@ -227,6 +227,8 @@ static int load_one(srv_skillset *set, const char *path, const srv_world *world,
         /* One handle per worker: the others are copies of the first. */
         for (int w = 1; rc == SSLRL_OK && w < set->n_workers; w++) {
             rc = sslrl_skill_create(ex, &meta.world, m, meta.train.gamma, &set->skills[e][w]);
+            if (rc == SSLRL_OK)
+                rc = sslrl_skill_set_calibration(set->skills[e][w], &meta.calib);
             if (rc != SSLRL_OK)
                 set_err(err, errlen, "%s: cannot build the skill: %s", path, sslrl_strerror(rc));
         }
@@ -241,8 +243,12 @@ static int load_one(srv_skillset *set, const char *path, const srv_world *world,
                         ex->n_actions);
                 for (int l = 0; l < sslrl_mlp_n_layers(m); l++)
                     fprintf(log, "%c%d", l ? '-' : ' ', sslrl_mlp_size(m, l));
-                fprintf(log, ", gamma %g, %d training episodes)\n", meta.train.gamma,
+                fprintf(log, ", gamma %g, %d training episodes, ", meta.train.gamma,
                         meta.train.episodes);
+                if (meta.calib.n)
+                    fprintf(log, "value calibrated on %d episodes)\n", meta.calib.episodes);
+                else
+                    fprintf(log, "no value calibration)\n");
             }
         }
     }
@@ -425,6 +431,7 @@ void srv_reply_init(sslrl_skill_reply_t *rp, int64_t seq, int64_t timestamp_us,
     rp->status = (int8_t)status;
     rp->action = -1;
     rp->kick = 0;
+    rp->expected_cost = rp->goal_chance = rp->time_to_end = -1;
 }
 
 void srv_reply_set_decision(sslrl_skill_reply_t *rp, const sslrl_decision *d,
@@ -437,4 +444,7 @@ void srv_reply_set_decision(sslrl_skill_reply_t *rp, const sslrl_decision *d,
     rp->kick_speed = d->command.kick ? sslrl_world_kick_speed(p) : 0.0;
     rp->action = d->action;
     rp->value = d->value;
+    rp->expected_cost = d->cost;
+    rp->goal_chance = d->goal_chance;
+    rp->time_to_end = d->time_to_end;
 }

@@ -60,6 +60,19 @@ void fx_make_weights(const char *path, int e, uint64_t seed, sslrl_field_preset 
     meta.train.epsilon_min = 0.01;
     meta.train.lr = 1e-3;
     meta.train.epochs = 10;
+    if (e % 2 == 0) { /* even experiments carry a value calibration: two groups */
+        sslrl_value_calibration *c = &meta.calib;
+        const double t[] = {0, 0, 1, 1, 1}, v[] = {0.1, 0.8, 0.0, 0.5, 1.0};
+        c->n = 5;
+        c->episodes = 1;
+        for (int k = 0; k < c->n; k++) {
+            c->time[k] = t[k];
+            c->value[k] = v[k];
+            c->cost[k] = 0.1 + v[k] + t[k];
+            c->goal[k] = 1 - v[k];
+            c->steps[k] = 10 + 50 * v[k];
+        }
+    }
     assert_int_equal(sslrl_weights_save(path, m, &meta), SSLRL_OK);
     sslrl_mlp_destroy(m);
 }
@@ -356,6 +369,13 @@ void fx_expect_same_decision(fixture *f, int e, const sslrl_state *s,
                  rp->skill);
     assert_int_equal(rp->action, d.action);
     assert_memory_equal(&rp->value, &d.value, sizeof d.value);
+    /* the file's calibration read at the request's time, or -1 without one */
+    assert_memory_equal(&rp->expected_cost, &d.cost, sizeof d.cost);
+    assert_memory_equal(&rp->goal_chance, &d.goal_chance, sizeof d.goal_chance);
+    assert_memory_equal(&rp->time_to_end, &d.time_to_end, sizeof d.time_to_end);
+    assert_true(e % 2 == 0 ? rp->goal_chance >= 0 && rp->goal_chance <= 1 && rp->time_to_end > 0
+                           : rp->expected_cost == -1 && rp->goal_chance == -1 &&
+                                 rp->time_to_end == -1);
     sslrl_experiment ex;
     sslrl_experiment_get(e, &ex);
     sslrl_command c;

@@ -11,6 +11,7 @@
 
 #include <cmocka.h>
 
+#include "sslrl/error.h"
 #include "../tools/calib.h"
 
 /* A goal after 3 decisions costs 0.02, 0.01, 0 from its decisions on; a
@@ -56,6 +57,7 @@ static void test_summary_of_known_values(void **state)
     assert_int_equal(s.n, 40 * 41 / 2);
     assert_int_equal(s.n_start, 40);
     assert_true(fabs(s.bias - 0.05) < 1e-9);
+    assert_true(s.bias_se < 1e-9); /* the same bias in every episode */
     assert_true(fabs(s.ece - 0.05) < 1e-9);
     assert_true(fabs(s.start_bias - 0.05) < 1e-9);
     assert_true(s.spearman > 0.999);
@@ -87,6 +89,8 @@ static void test_flat_values(void **state)
         assert_int_equal(calib_add_episode(&c, i, v, 1, i % 2 ? SSLRL_OUTCOME_GOAL : SSLRL_OUTCOME_OUT), 0);
     assert_int_equal(calib_summarise(&c, &s), 0);
     assert_true(fabs(s.bias - (0.3 - 0.5)) < 1e-12);
+    /* each episode 0.5 off the bias: sqrt(50 / 49 x 50 x 0.25) / 50 */
+    assert_true(fabs(s.bias_se - sqrt(50.0 / 49.0 * 12.5) / 50.0) < 1e-12);
     assert_true(s.spearman == 0.0);
     assert_true(s.start_sd_pred < 1e-12 && s.start_sd_real > 0.4);
     assert_true(s.ece >= 0.2 - 1e-12); /* at least |bias| */
@@ -109,6 +113,68 @@ static void test_csv(void **state)
     calib_free(&c);
 }
 
+/* The fit: the starts their own group at time 0, the rest in equal runs
+ * by step; within each, knots at bin means whose cost never falls
+ * (a violation pooled), their goal rates and steps left those of their
+ * decisions; the map passes the library's check and reads back the
+ * realised cost of a bin at its mean value. */
+static void test_fit(void **state)
+{
+    (void)state;
+    calib c;
+    calib_init(&c, 1.0);
+    sslrl_value_calibration m;
+    assert_int_equal(calib_fit(&c, 2, 4, 0.05, 1, 0, &m), -1); /* nothing yet */
+    /* 200 episodes of 10 decisions, one value each: 0.2 always scores,
+     * 0.6 scores in one episode of four, 0.7 (one episode in ten) always
+     * scores: a violation of the order, to be pooled with 0.6 */
+    for (int e = 0; e < 200; e++) {
+        double v = e % 10 == 9 ? 0.7 : e % 2 ? 0.6 : 0.2;
+        sslrl_outcome o = v != 0.6 || e % 8 == 1 ? SSLRL_OUTCOME_GOAL : SSLRL_OUTCOME_OUT;
+        double vs[10];
+        for (int t = 0; t < 10; t++)
+            vs[t] = v;
+        assert_int_equal(calib_add_episode(&c, e, vs, 10, o), 0);
+    }
+    assert_int_equal(calib_fit(&c, 3, 8, 0.05, 200, 975000000ull, &m), 0);
+    char why[128];
+    assert_int_equal(sslrl_value_calibration_check(&m, why, sizeof why), SSLRL_OK);
+    assert_int_equal(m.episodes, 200);
+    assert_true(m.first_seed == 975000000ull);
+    /* three groups: from 0 (the starts), from step 1, from step 6 */
+    assert_true(m.time[0] == 0);
+    int groups = 1;
+    for (int k = 1; k < m.n; k++)
+        groups += m.time[k] != m.time[k - 1];
+    assert_int_equal(groups, 3);
+    assert_true(m.n <= 3 * 8);
+    for (int k = 0; k < m.n; k++) {
+        if (k > 0 && m.time[k] == m.time[k - 1])
+            assert_true(m.cost[k] >= m.cost[k - 1]);
+        /* two knots a group: 0.2, and 0.6 pooled with 0.7 */
+        assert_true(fabs(m.value[k] - 0.2) < 1e-12 || (m.value[k] > 0.6 && m.value[k] < 0.7));
+    }
+    /* at the starts: value 0.2 always scores in 10 decisions */
+    sslrl_value_estimate at = sslrl_value_calibration_apply(&m, 0.2, 0);
+    assert_true(fabs(at.goal - 1) < 1e-9 && fabs(at.cost - 0.09) < 1e-9 && fabs(at.steps - 10) < 1e-6);
+    assert_int_equal(m.n, 6);
+    assert_true(fabs(m.time[4] - 6 * 0.05) < 1e-12);
+    /* the pool of 0.6 (80 episodes) and 0.7 (20, all goals) */
+    int goals6 = 0;
+    for (int e = 0; e < 200; e++)
+        goals6 += e % 10 != 9 && e % 2 && e % 8 == 1;
+    const double pooled = (goals6 + 20.0) / 100.0;
+    sslrl_value_estimate hi = sslrl_value_calibration_apply(&m, 0.9, 0);
+    assert_true(fabs(hi.goal - pooled) < 1e-12);
+    assert_true(fabs(hi.cost - (0.09 + (1 - pooled))) < 1e-12);
+    /* later, 3 decisions before the end (step 7): fewer steps left */
+    sslrl_value_estimate late = sslrl_value_calibration_apply(&m, 0.2, 7 * 0.05);
+    assert_true(late.steps < 5 && late.steps >= 1);
+    /* too many knots for a file */
+    assert_int_equal(calib_fit(&c, 8, 9, 0.05, 200, 0, &m), -1);
+    calib_free(&c);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -116,6 +182,7 @@ int main(void)
         cmocka_unit_test(test_summary_of_known_values),
         cmocka_unit_test(test_flat_values),
         cmocka_unit_test(test_csv),
+        cmocka_unit_test(test_fit),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -185,6 +185,7 @@ static void expect_status(fixture *f, sslrl_skill_request_t *rq, int status)
                  rq->robot_id, rq->skill);
     assert_int_equal(rp.action, -1);
     assert_true(rp.vx == 0 && rp.vy == 0 && rp.omega == 0 && !rp.kick && rp.kick_speed == 0);
+    assert_true(rp.expected_cost == -1 && rp.goal_chance == -1 && rp.time_to_end == -1);
 }
 
 static void expect_still_serving(fixture *f)
@@ -1050,9 +1051,17 @@ static int run_example(const fixture *f, const char *py, const char *args, char 
     return rc;
 }
 
+static void expect_text(const char *text, const char *want)
+{
+    if (!strstr(text, want))
+        fail_msg("the example did not print \"%s\":\n%s", want, text);
+}
+
 /* examples/dmm_example.py, with bindings lcm-gen -p makes from the lcm/ files,
- * sends one robot's state and prints the command; then chooses a shooter
- * of two robots by their values. */
+ * sends one robot's state and prints the command and, where the weights
+ * carry a calibration (even experiments here), the chance of a goal; then
+ * chooses a shooter of two robots, by their values without a calibration
+ * and by their chances with one. */
 static void test_python_dmm_example(void **state)
 {
     fixture *f = *state;
@@ -1075,9 +1084,15 @@ static void test_python_dmm_example(void **state)
     int rc = run_example(f, py, "--skill 3 --robot 5", text, sizeof text);
     if (rc != 0)
         fail_msg("dmm_example.py failed (%d):\n%s", rc, text);
-    assert_non_null(strstr(text, "status 0 (ok)"));
-    assert_non_null(strstr(text, "robot 5"));
-    assert_non_null(strstr(text, "action"));
+    expect_text(text, "status 0 (ok)");
+    expect_text(text, "robot 5");
+    expect_text(text, "action");
+    expect_text(text, "no value calibration");
+    rc = run_example(f, py, "--skill 4 --robot 2", text, sizeof text);
+    if (rc != 0)
+        fail_msg("dmm_example.py --skill 4 failed (%d):\n%s", rc, text);
+    expect_text(text, "chance of a goal");
+    expect_text(text, "s to the skill's end");
 
     /* --choose-shooter: robot 1, at the ball facing the goal, has the kick
      * the lookahead follows into the goal (value 0, known dynamics, whatever
@@ -1085,8 +1100,14 @@ static void test_python_dmm_example(void **state)
     rc = run_example(f, py, "--skill 1 --choose-shooter", text, sizeof text);
     if (rc != 0)
         fail_msg("dmm_example.py --choose-shooter failed (%d):\n%s", rc, text);
-    assert_non_null(strstr(text, "robot 1: predicted cost-to-go 0.0000, kick yes"));
-    assert_non_null(strstr(text, "robot 1 shoots"));
+    expect_text(text, "robot 1: value 0.0000, kick yes");
+    expect_text(text, "robot 1 shoots (the lower value)");
+    rc = run_example(f, py, "--skill 4 --choose-shooter", text, sizeof text);
+    if (rc != 0)
+        fail_msg("dmm_example.py --skill 4 --choose-shooter failed (%d):\n%s", rc, text);
+    expect_text(text, "robot 0: value");
+    expect_text(text, ", chance of a goal ");
+    expect_text(text, "shoots (the higher chance of a goal)");
 }
 int main(void)
 {

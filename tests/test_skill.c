@@ -387,6 +387,66 @@ static void test_scoring_kick_is_chosen(void **st)
     sslrl_skill_destroy(k);
 }
 
+/* A value calibration reads the value and never changes the decision:
+ * the same action, value and next states with and without one; cost, goal
+ * chance and time to the end are the map's at the state's time (-1 each
+ * without a map); an impossible map is refused and the old one kept. */
+static void test_calibration_reads_the_value(void **st)
+{
+    (void)st;
+    sslrl_skill *plain = make_skill(3, 11), *cal = make_skill(3, 11);
+    sslrl_value_calibration c;
+    memset(&c, 0, sizeof c);
+    const double t[] = {0, 0, 0, 1, 1}, v[] = {0.0, 0.2, 0.9, 0.1, 0.5},
+                 cost[] = {0.05, 0.4, 1.2, 0.3, 0.9}, goal[] = {1, 0.7, 0.05, 0.8, 0.3},
+                 steps[] = {5, 40, 100, 10, 30};
+    c.n = 5;
+    c.episodes = 10;
+    for (int i = 0; i < c.n; i++) {
+        c.time[i] = t[i];
+        c.value[i] = v[i];
+        c.cost[i] = cost[i];
+        c.goal[i] = goal[i];
+        c.steps[i] = steps[i];
+    }
+    assert_int_equal(sslrl_skill_set_calibration(cal, &c), SSLRL_OK);
+    const sslrl_experiment *e = sslrl_skill_experiment(plain);
+    sslrl_rng r;
+    sslrl_rng_seed(&r, 5);
+    int later = 0;
+    for (int i = 0; i < 12; i++) {
+        sslrl_state s = random_state(e, &r, i % 5);
+        later += s.time >= 1;
+        sslrl_decision a, b;
+        assert_int_equal(sslrl_skill_decide(plain, &s, &a), SSLRL_OK);
+        assert_int_equal(sslrl_skill_decide(cal, &s, &b), SSLRL_OK);
+        assert_int_equal(a.action, b.action);
+        assert_memory_equal(&a.value, &b.value, sizeof a.value);
+        assert_memory_equal(sslrl_skill_next_states(plain), sslrl_skill_next_states(cal),
+                            sizeof(sslrl_state) * (size_t)e->n_actions);
+        assert_true(a.cost == -1 && a.goal_chance == -1 && a.time_to_end == -1);
+        sslrl_value_estimate x = sslrl_value_calibration_apply(&c, b.value, s.time);
+        assert_true(b.cost == x.cost && b.goal_chance == x.goal);
+        assert_true(b.time_to_end == x.steps * P.decision_step);
+        assert_true(b.cost > 0 && b.goal_chance > 0 && b.time_to_end > 0);
+    }
+    assert_true(later > 0);
+    c.value[1] = 0.95; /* no longer increasing: refused, the old map stays */
+    assert_int_equal(sslrl_skill_set_calibration(cal, &c), SSLRL_EINVAL);
+    sslrl_state s = random_state(e, &r, 0);
+    s.time = 0;
+    sslrl_decision d;
+    assert_int_equal(sslrl_skill_decide(cal, &s, &d), SSLRL_OK);
+    c.value[1] = 0.2;
+    assert_true(d.cost == sslrl_value_calibration_apply(&c, d.value, 0).cost);
+    assert_int_equal(sslrl_skill_set_calibration(cal, NULL), SSLRL_OK);
+    assert_int_equal(sslrl_skill_decide(cal, &s, &d), SSLRL_OK);
+    assert_true(d.cost == -1);
+    assert_int_equal(sslrl_skill_set_calibration(NULL, &c), SSLRL_EINVAL);
+    sslrl_skill_destroy(plain);
+    sslrl_skill_destroy(cal);
+}
+
 static void test_errors(void **st)
 {
     (void)st;
@@ -480,6 +540,7 @@ int main(void)
         cmocka_unit_test_teardown(test_ssl_ball_left_in_defense_area_is_a_failure, back_to_paper),
         cmocka_unit_test(test_q_and_argmin),
         cmocka_unit_test(test_scoring_kick_is_chosen),
+        cmocka_unit_test(test_calibration_reads_the_value),
         cmocka_unit_test(test_errors),
         cmocka_unit_test(test_two_threads),
     };

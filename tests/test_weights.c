@@ -218,6 +218,16 @@ static void assert_meta_equal(const sslrl_weights_meta *a, const sslrl_weights_m
     assert_true(same_bits(ta->l2, tb->l2));
     assert_true(same_bits(ta->init_value, tb->init_value));
     assert_true(same_bits(ta->guide, tb->guide));
+    const sslrl_value_calibration *ca = &a->calib, *cb = &b->calib;
+    assert_int_equal(ca->n, cb->n);
+    assert_int_equal(ca->episodes, cb->episodes);
+    assert_true(ca->first_seed == cb->first_seed);
+    for (int k = 0; k < ca->n; k++) {
+        assert_true(same_bits(ca->value[k], cb->value[k]));
+        assert_true(same_bits(ca->cost[k], cb->cost[k]));
+        assert_true(same_bits(ca->goal[k], cb->goal[k]));
+        assert_true(same_bits(ca->steps[k], cb->steps[k]));
+    }
 }
 
 /* A net with random biases and a non-trivial normalisation. */
@@ -343,8 +353,8 @@ static uint8_t *saved_file(const char *path, size_t *len)
     assert_int_equal(np, 8 * ((size_t)nf(3) + 1) + 6 * 9 + 7);
     sslrl_mlp_destroy(m);
     uint8_t *b = read_all(path, len);
-    /* 472 header + 4 sizes + offsets + scales + params + CRC */
-    assert_int_equal(*len, off_params() + 8 * np + 4);
+    /* 472 header + 4 sizes + offsets + scales + params + empty calibration + CRC */
+    assert_int_equal(*len, off_params() + 8 * np + 16 + 4);
     return b;
 }
 
@@ -452,8 +462,8 @@ static void test_layout(void **state)
     size_t len;
     uint8_t *b = saved_file(f->path, &len);
     assert_memory_equal(b, "SSLRLWTS", 8);
-    const uint8_t v3[4] = {3, 0, 0, 0}, e3[4] = {3, 0, 0, 0}, l4[4] = {4, 0, 0, 0};
-    assert_memory_equal(b + OFF_VERSION, v3, 4);
+    const uint8_t v4[4] = {4, 0, 0, 0}, e3[4] = {3, 0, 0, 0}, l4[4] = {4, 0, 0, 0};
+    assert_memory_equal(b + OFF_VERSION, v4, 4);
     assert_memory_equal(b + OFF_EXPERIMENT, e3, 4);
     assert_memory_equal(b + OFF_LAYERS, l4, 4);
     const uint8_t rect[4] = {1, 0, 0, 0}, s8[4] = {8, 0, 0, 0};
@@ -514,6 +524,11 @@ static void test_layout(void **state)
     const double *prm = sslrl_mlp_params_const(net);
     for (size_t i = 0; i < sslrl_mlp_n_params(net); i++)
         assert_true(same_bits(get_f64_at(b, off_params() + 8 * i), prm[i]));
+    /* then an empty calibration: no knots, 0 episodes, seed 0 */
+    const size_t cal = off_params() + 8 * sslrl_mlp_n_params(net);
+    assert_int_equal(len, cal + 16 + 4);
+    for (size_t i = 0; i < 16; i++)
+        assert_int_equal(b[cal + i], 0);
     sslrl_mlp_destroy(net);
     uint32_t crc = sslrl_test_crc32(b, len - 4);
     const uint8_t crc_bytes[4] = {(uint8_t)crc, (uint8_t)(crc >> 8), (uint8_t)(crc >> 16),
@@ -610,7 +625,8 @@ static void test_truncated(void **state)
     size_t len;
     uint8_t *b = saved_file(f->path, &len);
     const size_t cuts[] = {0, 4, 7, 8, 11, 12, 100, 243, 299, 339, 340, 342, 356, 370, 423, 424, 427, 471, 472, 475,
-                           off_params(), off_params() + 300, len - 5, len - 4, len - 1};
+                           off_params(), off_params() + 300, len - 21, len - 20, len - 19, len - 5,
+                           len - 4, len - 1};
     for (size_t i = 0; i < sizeof cuts / sizeof cuts[0]; i++) {
         write_all(f->path, b, cuts[i]);
         expect_load(f->path, 3, SSLRL_ETRUNCATED, "truncated");
@@ -661,18 +677,191 @@ static void test_version(void **state)
     fixture *f = *state;
     size_t len;
     uint8_t *b = saved_file(f->path, &len);
-    /* 1: before the robot model; 2: before the SSL body */
-    const uint32_t versions[] = {1, 2, 4, 0, 0xFFFFFFFFu};
+    /* 1: before the robot model; 2: before the SSL body; 5: after this build */
+    const uint32_t versions[] = {1, 2, 5, 0, 0xFFFFFFFFu};
     for (size_t i = 0; i < 5; i++) {
         put_u32_at(b, OFF_VERSION, versions[i]);
         sslrl_test_fix_crc(b, len); /* only the version is wrong */
         write_all(f->path, b, len);
         expect_load(f->path, 3, SSLRL_EVERSION, "version");
     }
-    /* a version-4 file is refused by its version even if it is shorter */
+    /* a version-5 file is refused by its version even if it is shorter */
     write_all(f->path, b, 40);
     expect_load(f->path, 3, SSLRL_EVERSION, "version");
     free(b);
+}
+
+/* A version-3 file (no calibration: the 16 bytes of its empty head gone)
+ * still loads, with the same net and record and no calibration; the same
+ * bytes called version 4 are refused: their checksum is read as the knot
+ * count. */
+static void test_version_3_loads(void **state)
+{
+    fixture *f = *state;
+    size_t len;
+    uint8_t *b = saved_file(f->path, &len);
+    sslrl_mlp *m4 = NULL, *m3 = NULL;
+    sslrl_weights_meta meta4, meta3;
+    assert_int_equal(sslrl_weights_load(f->path, 3, 1, &m4, &meta4, NULL, 0), SSLRL_OK);
+    const size_t len3 = len - 16;
+    put_u32_at(b, OFF_VERSION, 3);
+    memmove(b + len3 - 4, b + len - 4, 4);
+    sslrl_test_fix_crc(b, len3);
+    write_all(f->path, b, len3);
+    memset(&meta3, 0x5A, sizeof meta3);
+    assert_int_equal(sslrl_weights_load(f->path, 3, 1, &m3, &meta3, NULL, 0), SSLRL_OK);
+    assert_int_equal(meta3.calib.n, 0);
+    assert_meta_equal(&meta4, &meta3);
+    assert_memory_equal(sslrl_mlp_params(m4), sslrl_mlp_params(m3),
+                        sslrl_mlp_n_params(m4) * sizeof(double));
+    put_u32_at(b, OFF_VERSION, 4);
+    sslrl_test_fix_crc(b, len3);
+    write_all(f->path, b, len3);
+    expect_load(f->path, 3, SSLRL_EFORMAT, "knots");
+    sslrl_mlp_destroy(m3);
+    sslrl_mlp_destroy(m4);
+    free(b);
+}
+
+/* ---- the value calibration ---------------------------------------------------------- */
+
+/* Two time groups. From 0 s: the value 0.1 / 0.3 / 0.6 means cost 0.2 /
+ * 0.5 / 1.1; from 2 s: the value 0.2 / 0.5 means cost 0.7 / 1.3. */
+static void fill_calib(sslrl_value_calibration *c)
+{
+    memset(c, 0, sizeof *c);
+    c->n = 5;
+    c->episodes = 1500;
+    c->first_seed = 975000000ull;
+    const double t[] = {0, 0, 0, 2, 2}, v[] = {0.1, 0.3, 0.6, 0.2, 0.5},
+                 cost[] = {0.2, 0.5, 1.1, 0.7, 1.3}, goal[] = {0.9, 0.6, 0.1, 0.5, 0.2},
+                 steps[] = {20, 45, 80, 10, 30};
+    for (int k = 0; k < c->n; k++) {
+        c->time[k] = t[k];
+        c->value[k] = v[k];
+        c->cost[k] = cost[k];
+        c->goal[k] = goal[k];
+        c->steps[k] = steps[k];
+    }
+}
+
+/* Saved and loaded bit for bit; read within the group of the skill's time,
+ * between its knots linearly, and at its ends as the end knot. */
+static void test_calibration_round_trip(void **state)
+{
+    fixture *f = *state;
+    sslrl_weights_meta meta, got;
+    fill_meta(&meta, 3);
+    fill_calib(&meta.calib);
+    meta.calib.cost[1] = 0.5 / 3.0 + 0.3; /* not a short decimal */
+    sslrl_mlp *m = saved_net(), *back = NULL;
+    assert_int_equal(sslrl_weights_save(f->path, m, &meta), SSLRL_OK);
+    size_t len;
+    uint8_t *b = read_all(f->path, &len);
+    const size_t cal = off_params() + 8 * sslrl_mlp_n_params(m);
+    assert_int_equal(len, cal + 16 + 5 * 40 + 4);
+    assert_int_equal(get_u32_at(b, cal), 5);
+    assert_int_equal(get_u32_at(b, cal + 4), 1500);
+    assert_true(same_bits(get_f64_at(b, cal + 16 + 40 + 16), meta.calib.cost[1]));
+    assert_true(same_bits(get_f64_at(b, cal + 16 + 3 * 40), 2.0));
+    free(b);
+    assert_int_equal(sslrl_weights_load(f->path, 3, 1, &back, &got, NULL, 0), SSLRL_OK);
+    assert_meta_equal(&meta, &got);
+
+    sslrl_value_calibration c;
+    fill_calib(&c);
+    const struct { double v, t, cost, goal, steps; } at[] = {
+        {0.1, 0, 0.2, 0.9, 20},     {0.2, 0.5, 0.35, 0.75, 32.5}, {0.45, 1.99, 0.8, 0.35, 62.5},
+        {0.6, 0, 1.1, 0.1, 80},     {0.0, 0, 0.2, 0.9, 20},       {1.0, 1, 1.1, 0.1, 80},
+        {0.2, 2, 0.7, 0.5, 10},     {0.35, 9, 1.0, 0.35, 20},     {0.9, 2.5, 1.3, 0.2, 30},
+        {0.0, 50, 0.7, 0.5, 10},    {0.2, -1, 0.35, 0.75, 32.5},
+    };
+    for (size_t i = 0; i < sizeof at / sizeof at[0]; i++) {
+        sslrl_value_estimate e = sslrl_value_calibration_apply(&c, at[i].v, at[i].t);
+        assert_float_equal(e.cost, at[i].cost, 1e-12);
+        assert_float_equal(e.goal, at[i].goal, 1e-12);
+        assert_float_equal(e.steps, at[i].steps, 1e-9);
+    }
+    c.n = 1;
+    sslrl_value_estimate one = sslrl_value_calibration_apply(&c, 0.7, 3);
+    assert_float_equal(one.cost, 0.2, 0);
+    sslrl_mlp_destroy(back);
+    sslrl_mlp_destroy(m);
+}
+
+/* Every impossible calibration: the check names the knot and the bound,
+ * save refuses it, and a file carrying it (checksum fixed) is refused by
+ * load with the same reason. */
+static void test_calibration_refused(void **state)
+{
+    fixture *f = *state;
+    struct {
+        int field;      /* 0 time, 1 value, 2 cost, 3 goal, 4 steps, -1 the knot count, -2 episodes */
+        int knot;
+        double to;
+        const char *says;
+    } bad[] = {
+        {1, 1, 0.1, "does not increase"}, {1, 2, 0.25, "does not increase"},
+        {1, 4, 0.2, "does not increase"}, {2, 2, 0.4, "decreases"},
+        {2, 4, 0.6, "decreases"},         {1, 0, -0.01, "outside"},
+        {1, 2, 1.5, "outside"},           {2, 0, NAN, "outside"},
+        {3, 1, 1.01, "outside"},          {4, 2, -1, "outside"},
+        {2, 1, 101, "outside"},           {3, 0, INFINITY, "outside"},
+        {0, 0, 0.5, "must start at 0"},   {0, 4, 1.5, "time 1.5 decreases"},
+        {0, 3, 1001, "outside"},          {0, 1, -0.5, "outside"},
+        {-1, 0, 65, "knots"},             {-1, 0, -1, "knots"},
+        {-2, 0, 0, "episodes"},
+    };
+    sslrl_mlp *m = saved_net();
+    sslrl_weights_meta good;
+    fill_meta(&good, 3);
+    fill_calib(&good.calib);
+    assert_int_equal(sslrl_weights_save(f->path, m, &good), SSLRL_OK);
+    size_t len;
+    uint8_t *b = read_all(f->path, &len);
+    const size_t cal = off_params() + 8 * sslrl_mlp_n_params(m);
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        sslrl_weights_meta meta = good;
+        sslrl_value_calibration *c = &meta.calib;
+        double *col[] = {c->time, c->value, c->cost, c->goal, c->steps};
+        if (bad[i].field >= 0)
+            col[bad[i].field][bad[i].knot] = bad[i].to;
+        else if (bad[i].field == -1)
+            c->n = (int)bad[i].to;
+        else
+            c->episodes = (int)bad[i].to;
+        char why[128];
+        assert_int_equal(sslrl_value_calibration_check(c, why, sizeof why), SSLRL_EINVAL);
+        if (!strstr(why, bad[i].says))
+            fail_msg("case %zu: \"%s\" does not say \"%s\"", i, why, bad[i].says);
+        assert_int_equal(sslrl_weights_save(f->path, m, &meta), SSLRL_EINVAL);
+        if (bad[i].field == -1)
+            continue; /* another length: below */
+        uint8_t *x = malloc(len);
+        assert_non_null(x);
+        memcpy(x, b, len);
+        if (bad[i].field >= 0)
+            put_f64_at(x, cal + 16 + 40 * (size_t)bad[i].knot + 8 * (size_t)bad[i].field, bad[i].to);
+        else
+            put_u32_at(x, cal + 4, (uint32_t)bad[i].to);
+        sslrl_test_fix_crc(x, len);
+        write_all(f->path, x, len);
+        expect_load(f->path, 3, SSLRL_EFORMAT, bad[i].says);
+        free(x);
+    }
+    /* a knot count beyond the maximum, before the length is taken from it */
+    put_u32_at(b, cal, SSLRL_CALIBRATION_MAX_KNOTS + 1);
+    sslrl_test_fix_crc(b, len);
+    write_all(f->path, b, len);
+    expect_load(f->path, 3, SSLRL_EFORMAT, "calibration of 65 knots");
+    /* more knots than the file holds: cut inside the knots */
+    put_u32_at(b, cal, 6);
+    sslrl_test_fix_crc(b, len);
+    write_all(f->path, b, len);
+    expect_load(f->path, 3, SSLRL_ETRUNCATED, "truncated");
+    assert_int_equal(sslrl_value_calibration_check(NULL, NULL, 0), SSLRL_EINVAL);
+    free(b);
+    sslrl_mlp_destroy(m);
 }
 
 static void test_wrong_experiment(void **state)
@@ -933,10 +1122,12 @@ static void test_load_invalid(void **state)
 
 /* ---- the file tools -------------------------------------------------------------- */
 
-/* tools/weights-upgrade turns a version-2 file (the version-3 bytes
- * without the SSL body) back into exactly the version-3 file that carries
- * the closed body; tools/weights-set changes one recorded parameter and
- * nothing else, and refuses a name it does not know. */
+/* tools/weights-upgrade turns a version-2 file (the version-4 bytes
+ * without the SSL body and the calibration) and a version-3 file (without
+ * the calibration) back into exactly the version-4 file that carries the
+ * closed body and no calibration; tools/weights-set changes one recorded
+ * parameter and nothing else (a calibration aside, which it drops), and
+ * refuses a name it does not know. */
 static void test_file_tools(void **state)
 {
     fixture *f = *state;
@@ -950,22 +1141,28 @@ static void test_file_tools(void **state)
     sslrl_mlp *m = make_net(4, sizes, 7);
     assert_int_equal(sslrl_weights_save(f->path, m, &meta), SSLRL_OK);
     size_t len;
-    uint8_t *v3 = read_all(f->path, &len);
-    uint8_t *v2 = malloc(len);
-    assert_non_null(v2);
-    memcpy(v2, v3, OFF_BODY);
-    memcpy(v2 + OFF_BODY, v3 + OFF_BODY + BODY_LEN, len - OFF_BODY - BODY_LEN);
-    put_u32_at(v2, OFF_VERSION, 2);
-    sslrl_test_fix_crc(v2, len - BODY_LEN);
-    write_all(f->path, v2, len - BODY_LEN);
+    uint8_t *v4 = read_all(f->path, &len);
+    uint8_t *old = malloc(len);
+    assert_non_null(old);
     char cmd[512];
     snprintf(cmd, sizeof cmd, "tools/weights-upgrade %s > /dev/null", f->path);
-    assert_int_equal(system(cmd), 0);
+    for (uint32_t version = 2; version <= 3; version++) {
+        /* version 3: the calibration's 16-byte head gone; 2: the body too */
+        const size_t body = version == 2 ? BODY_LEN : 0, n = len - 16 - body;
+        memcpy(old, v4, OFF_BODY);
+        memcpy(old + OFF_BODY, v4 + OFF_BODY + body, n - OFF_BODY);
+        put_u32_at(old, OFF_VERSION, version);
+        sslrl_test_fix_crc(old, n);
+        write_all(f->path, old, n);
+        assert_int_equal(system(cmd), 0);
+        size_t len2;
+        uint8_t *up = read_all(f->path, &len2);
+        assert_int_equal(len2, len);
+        assert_memory_equal(up, v4, len);
+        free(up);
+    }
     size_t len2;
-    uint8_t *up = read_all(f->path, &len2);
-    assert_int_equal(len2, len);
-    assert_memory_equal(up, v3, len);
-    free(up);
+    uint8_t *up;
 
     snprintf(cmd, sizeof cmd, "tools/weights-set %s ball_decel=0.5 > /dev/null", f->path);
     assert_int_equal(system(cmd), 0);
@@ -986,8 +1183,18 @@ static void test_file_tools(void **state)
     assert_memory_equal(after, up, len);
     free(after);
     free(up);
-    free(v2);
-    free(v3);
+    /* a calibrated file: the calibration goes with the old world */
+    meta.world.ball_decel = 0.5;
+    fill_calib(&meta.calib);
+    assert_int_equal(sslrl_weights_save(f->path, m, &meta), SSLRL_OK);
+    snprintf(cmd, sizeof cmd, "tools/weights-set %s ball_decel=0.25 > /dev/null", f->path);
+    assert_int_equal(system(cmd), 0);
+    assert_int_equal(sslrl_weights_load(f->path, 3, 1, &back, &got, NULL, 0), SSLRL_OK);
+    assert_true(got.world.ball_decel == 0.25);
+    assert_int_equal(got.calib.n, 0);
+    sslrl_mlp_destroy(back);
+    free(old);
+    free(v4);
     sslrl_mlp_destroy(m);
 }
 
@@ -1003,6 +1210,9 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_checksum, setup, teardown),
         cmocka_unit_test_setup_teardown(test_bad_magic, setup, teardown),
         cmocka_unit_test_setup_teardown(test_version, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_version_3_loads, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_calibration_round_trip, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_calibration_refused, setup, teardown),
         cmocka_unit_test_setup_teardown(test_wrong_experiment, setup, teardown),
         cmocka_unit_test_setup_teardown(test_impossible_contents, setup, teardown),
         cmocka_unit_test_setup_teardown(test_unphysical_contents, setup, teardown),

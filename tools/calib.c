@@ -17,6 +17,8 @@ void calib_free(calib *c)
     free(c->real);
     free(c->episode);
     free(c->step);
+    free(c->left);
+    free(c->goal);
     memset(c, 0, sizeof *c);
 }
 
@@ -37,9 +39,15 @@ static int grow(calib *c, size_t need)
     if (e)
         c->episode = e;
     int *s = e ? realloc(c->step, cap * sizeof *s) : NULL;
-    if (!s)
+    if (s)
+        c->step = s;
+    int *l = s ? realloc(c->left, cap * sizeof *l) : NULL;
+    if (l)
+        c->left = l;
+    unsigned char *g = l ? realloc(c->goal, cap * sizeof *g) : NULL;
+    if (!g)
         return -1;
-    c->step = s;
+    c->goal = g;
     c->cap = cap;
     return 0;
 }
@@ -59,6 +67,8 @@ int calib_add_episode(calib *c, long episode, const double *values, int steps, s
         c->real[i] = real;
         c->episode[i] = episode;
         c->step[i] = t;
+        c->left[i] = steps - t;
+        c->goal[i] = o == SSLRL_OUTCOME_GOAL;
         real = sslrl_experiment_cost(SSLRL_OUTCOME_NONE) + c->gamma * real;
     }
     c->n += (size_t)steps;
@@ -157,6 +167,23 @@ static int summarise_all(const calib *c, calib_summary *s)
     s->mean_pred /= (double)n;
     s->mean_real /= (double)n;
     s->bias = s->mean_pred - s->mean_real;
+    /* cluster-robust standard error of the bias: one cluster an episode
+     * (its decisions were added together) */
+    double ss = 0, run = 0;
+    size_t runs = 0, len = 0;
+    for (size_t i = 0; i <= n; i++) {
+        if (i == n || (i > 0 && c->episode[i] != c->episode[i - 1])) {
+            ss += (run - s->bias * (double)len) * (run - s->bias * (double)len);
+            runs++;
+            run = 0;
+            len = 0;
+            if (i == n)
+                break;
+        }
+        run += c->pred[i] - c->real[i];
+        len++;
+    }
+    s->bias_se = runs > 1 ? sqrt(ss * (double)runs / (double)(runs - 1)) / (double)n : 0.0;
     qsort(k, n, sizeof *k, cmp_keyed);
     for (int b = 0; b < CALIB_BINS; b++) {
         size_t from = n * (size_t)b / CALIB_BINS, to = n * (size_t)(b + 1) / CALIB_BINS;
@@ -216,6 +243,90 @@ int calib_summarise(const calib *c, calib_summary *s)
     if (summarise_all(c, s) != 0)
         return -1;
     return summarise_starts(c, s);
+}
+
+/* A run of decisions with its sums, for calib_fit(). */
+typedef struct bin {
+    double n, value, cost, goal, left;
+} bin;
+
+/* The knots of one time group: decisions idx[0..m-1], sorted here by
+ * value, into equal-count bins (never splitting equal values), merged
+ * where the cost would fall (pool adjacent violators); appended to out. */
+static void fit_group(const calib *c, keyed *k, size_t m, int knots, double time,
+                      sslrl_value_calibration *out)
+{
+    for (size_t j = 0; j < m; j++)
+        k[j].v = c->pred[k[j].i];
+    qsort(k, m, sizeof *k, cmp_keyed);
+    bin b[SSLRL_CALIBRATION_MAX_KNOTS];
+    int nb = 0;
+    const double per_bin = (double)m / knots;
+    for (size_t j = 0; j < m; j++) {
+        if (nb == 0 || (b[nb - 1].n >= per_bin && k[j].v != k[j - 1].v && nb < knots))
+            b[nb++] = (bin){0, 0, 0, 0, 0};
+        size_t i = k[j].i;
+        bin *t = &b[nb - 1];
+        t->n += 1;
+        t->value += c->pred[i];
+        t->cost += c->real[i];
+        t->goal += c->goal[i];
+        t->left += c->left[i];
+    }
+    int n = 0;
+    for (int j = 0; j < nb; j++) {
+        b[n++] = b[j];
+        while (n > 1 && b[n - 1].cost / b[n - 1].n < b[n - 2].cost / b[n - 2].n) {
+            bin *lo = &b[n - 2], *hi = &b[n - 1];
+            lo->n += hi->n;
+            lo->value += hi->value;
+            lo->cost += hi->cost;
+            lo->goal += hi->goal;
+            lo->left += hi->left;
+            n--;
+        }
+    }
+    for (int j = 0; j < n; j++) {
+        int q = out->n++;
+        out->time[q] = time;
+        out->value[q] = b[j].value / b[j].n;
+        out->cost[q] = b[j].cost / b[j].n;
+        out->goal[q] = b[j].goal / b[j].n;
+        out->steps[q] = b[j].left / b[j].n;
+    }
+}
+
+int calib_fit(const calib *c, int groups, int knots, double decision_step, int episodes,
+              uint64_t first_seed, sslrl_value_calibration *out)
+{
+    const size_t n = c->n;
+    if (n == 0 || groups < 1 || knots < 1 || groups * knots > SSLRL_CALIBRATION_MAX_KNOTS)
+        return -1;
+    keyed *k = malloc(n * sizeof *k);
+    if (!k)
+        return -1;
+    /* by step: the starts first, then the rest in groups - 1 equal-count
+     * runs that never split one step */
+    for (size_t i = 0; i < n; i++)
+        k[i] = (keyed){(double)c->step[i], i};
+    qsort(k, n, sizeof *k, cmp_keyed);
+    memset(out, 0, sizeof *out);
+    out->episodes = episodes;
+    out->first_seed = first_seed;
+    size_t from = 0;
+    for (int g = 0; g < groups && from < n; g++) {
+        size_t to = from + 1;
+        const size_t rest = n - from, want = g == 0 ? 1 : rest / (size_t)(groups - g);
+        while (to < n && (to - from < want || k[to].v == k[to - 1].v) && (g > 0 || k[to].v == 0))
+            to++;
+        if (g == groups - 1)
+            to = n;
+        const double time = g == 0 ? 0.0 : k[from].v * decision_step;
+        fit_group(c, k + from, to - from, knots, time, out);
+        from = to;
+    }
+    free(k);
+    return 0;
 }
 
 int calib_write_csv(const calib *c, FILE *f)

@@ -10,6 +10,7 @@
 #include <stdio.h>
 
 #include "sslrl/experiment.h"
+#include "sslrl/weights.h"
 
 enum { CALIB_BINS = 10 };
 
@@ -19,6 +20,8 @@ typedef struct calib {
     double *pred, *real;
     long *episode;     /* the episode index of each decision */
     int *step;         /* its step within the episode */
+    int *left;         /* decisions from it to the episode's end (1 = the last) */
+    unsigned char *goal; /* the episode ended in a goal */
     size_t n_start;    /* the first decision of every episode */
 } calib;
 
@@ -26,6 +29,9 @@ typedef struct calib_summary {
     long n;                        /* decisions */
     double mean_pred, mean_real;
     double bias;                   /* mean_pred - mean_real */
+    double bias_se;                /* its standard error, episodes as clusters
+                                      (the decisions of one episode are not
+                                      independent) */
     double ece;                    /* over CALIB_BINS equal-count bins of pred */
     double spearman;               /* rank correlation of pred and real */
     long bin_n[CALIB_BINS];
@@ -42,6 +48,16 @@ int calib_add_episode(calib *c, long episode, const double *values, int steps, s
 /* Fills *s from everything added. Returns 0, -1 with no decisions or out of
  * memory. */
 int calib_summarise(const calib *c, calib_summary *s);
+/* The value calibration of everything added (pred taken as the lookahead's
+ * value), in `groups` time groups: the episodes' first decisions, then
+ * groups - 1 runs of equal counts by step (a step is decision_step
+ * seconds), never splitting one step. In each, equal-count bins of pred,
+ * at most `knots` and never splitting equal values, merged where the
+ * realised cost would fall (pool adjacent violators), each bin a knot at
+ * its means. episodes and first_seed are recorded as given. Returns 0, or
+ * -1 with nothing added, groups x knots beyond 64 or out of memory. */
+int calib_fit(const calib *c, int groups, int knots, double decision_step, int episodes,
+              uint64_t first_seed, sslrl_value_calibration *out);
 /* One CSV line per decision: episode,step,predicted,realised. Returns 0 or
  * -1 (write error). */
 int calib_write_csv(const calib *c, FILE *f);

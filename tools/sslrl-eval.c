@@ -34,6 +34,15 @@ static void usage(FILE *f)
             "      --robot NAME   with --scripted or --shooter: robot model paper | ssl (default paper)\n"
             "      --validation   use the validation seeds (for choosing hyperparameters)\n"
             "                     instead of the test seeds\n"
+            "      --fit-calibration OUT  play the value-calibration seeds instead of the test\n"
+            "                     seeds, fit the map from the value to the cost-to-go, the chance\n"
+            "                     of a goal and the time left (docs/WEIGHTS.md), and write the\n"
+            "                     weights file with it to OUT (WEIGHTS itself is allowed); the\n"
+            "                     net and every decision stay the same\n"
+            "      --groups G     with --fit-calibration: G time groups, the first the starts\n"
+            "                     (1..8, default 6)\n"
+            "      --knots K      with --fit-calibration: at most K knots a group (G x K <= 64,\n"
+            "                     default 10)\n"
             "      --json         one JSON object on stdout instead of text\n"
             "      --episodes-csv FILE  one line per episode (index, seed, outcome, steps, time)\n"
             "      --as-seen      decide on the state as vision (and so sslrl-server) sees it:\n"
@@ -45,16 +54,23 @@ static void usage(FILE *f)
 }
 
 typedef struct options {
-    long n, first, exp_id;
+    long n, first, exp_id, groups, knots;
     int scripted, shooter, json, quiet, validation, as_seen;
     double gamma;          /* 0: the file's */
-    const char *path, *field_name, *csv_path, *robot_name, *calib_path;
+    const char *path, *field_name, *csv_path, *robot_name, *calib_path, *fit_path;
 } options;
+
+static uint64_t seed_base(const options *o)
+{
+    return o->fit_path     ? TOOL_CALIBRATION_SEED_BASE
+           : o->validation ? TOOL_VALIDATION_SEED_BASE
+                           : SSLRL_TEST_SEED_BASE;
+}
 
 /* Returns 0 to evaluate, 1 after --help, 2 on a usage error. */
 static int parse_args(int argc, char **argv, options *o)
 {
-    enum { O_FIRST = 256, O_SCRIPTED, O_GAMMA, O_FIELD, O_JSON, O_CSV, O_VALIDATION, O_ROBOT, O_CALIB, O_AS_SEEN, O_SHOOTER };
+    enum { O_FIRST = 256, O_SCRIPTED, O_GAMMA, O_FIELD, O_JSON, O_CSV, O_VALIDATION, O_ROBOT, O_CALIB, O_AS_SEEN, O_SHOOTER, O_FIT, O_GROUPS, O_KNOTS };
     static const struct option longopts[] = {
         {"episodes", required_argument, 0, 'n'}, {"first", required_argument, 0, O_FIRST},
         {"experiment", required_argument, 0, 'e'}, {"scripted", no_argument, 0, O_SCRIPTED},
@@ -63,10 +79,14 @@ static int parse_args(int argc, char **argv, options *o)
         {"json", no_argument, 0, O_JSON},         {"episodes-csv", required_argument, 0, O_CSV},
         {"validation", no_argument, 0, O_VALIDATION}, {"calibration-csv", required_argument, 0, O_CALIB},
         {"as-seen", no_argument, 0, O_AS_SEEN}, {"shooter", no_argument, 0, O_SHOOTER},
+        {"fit-calibration", required_argument, 0, O_FIT}, {"knots", required_argument, 0, O_KNOTS},
+        {"groups", required_argument, 0, O_GROUPS},
         {"quiet", no_argument, 0, 'q'},           {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0}};
     memset(o, 0, sizeof *o);
     o->n = 500;
+    o->groups = 6;
+    o->knots = 10;
     o->robot_name = "paper";
     int c, bad = 0;
     while ((c = getopt_long(argc, argv, "n:e:qh", longopts, NULL)) != -1) {
@@ -84,6 +104,9 @@ static int parse_args(int argc, char **argv, options *o)
         case O_VALIDATION: o->validation = 1; break;
         case O_CALIB: o->calib_path = optarg; break;
         case O_AS_SEEN: o->as_seen = 1; break;
+        case O_FIT: o->fit_path = optarg; break;
+        case O_GROUPS: bad |= tool_int("--groups", optarg, 1, 8, &o->groups); break;
+        case O_KNOTS: bad |= tool_int("--knots", optarg, 1, SSLRL_CALIBRATION_MAX_KNOTS, &o->knots); break;
         case 'q': o->quiet = 1; break;
         case 'h': usage(stdout); return 1;
         default: bad = 1;
@@ -98,6 +121,17 @@ static int parse_args(int argc, char **argv, options *o)
         fprintf(stderr, "sslrl-eval: --calibration-csv and --as-seen need a net\n");
         return 2;
     }
+    if (o->groups * o->knots > SSLRL_CALIBRATION_MAX_KNOTS) {
+        fprintf(stderr, "sslrl-eval: --groups x --knots is %ld, at most %d\n", o->groups * o->knots,
+                SSLRL_CALIBRATION_MAX_KNOTS);
+        return 2;
+    }
+    if (o->fit_path && (o->scripted || o->validation || o->as_seen || o->field_name || o->gamma)) {
+        fprintf(stderr, "sslrl-eval: --fit-calibration fits the file's own skill: a net, on its "
+                        "own seeds, field and gamma (no --scripted, --validation, --as-seen, "
+                        "--field, --gamma)\n");
+        return 2;
+    }
     return 0;
 }
 
@@ -108,14 +142,17 @@ typedef struct policy {
     sslrl_experiment e;
     sslrl_skill *k;
     sslrl_world *w;        /* the scripted baseline's */
-    double *values;        /* the current episode's decision values */
+    sslrl_weights_meta meta; /* the weights file's */
+    double *values, *costs; /* the current episode's decision values and
+                               their calibrated costs */
+    double start_goal;     /* the goal chance at its first decision */
     int n_values, cap_values, oom;
 } policy;
 
 /* Returns 0, or the exit code after saying why. */
 static int set_up(options *o, policy *pl)
 {
-    sslrl_weights_meta meta;
+    sslrl_weights_meta *meta_p = &pl->meta, meta;
     memset(&meta, 0, sizeof meta);
     if (!o->scripted) {
         char err[512];
@@ -126,6 +163,7 @@ static int set_up(options *o, policy *pl)
         o->exp_id = meta.experiment;
         if (o->gamma == 0)
             o->gamma = meta.train.gamma;
+        *meta_p = meta;
     } else {
         sslrl_robot_model model;
         if (sslrl_robot_model_parse(o->robot_name, &model) != SSLRL_OK) {
@@ -154,9 +192,12 @@ static int set_up(options *o, policy *pl)
     if (o->scripted) {
         rc = sslrl_world_create(&pl->p, &pl->w);
     } else if (o->field_name || o->gamma != meta.train.gamma) {
+        /* another world: the file's calibration does not describe it */
         sslrl_skill *file_skill = pl->k;
         rc = sslrl_skill_create(&pl->e, &pl->p, sslrl_skill_mlp(file_skill), o->gamma, &pl->k);
         sslrl_skill_destroy(file_skill);
+    } else if (o->fit_path) {
+        sslrl_skill_set_calibration(pl->k, NULL); /* the old map, if any, is not measured */
     }
     if (rc != SSLRL_OK) {
         fprintf(stderr, "sslrl-eval: cannot set up: %s\n", sslrl_strerror(rc));
@@ -173,13 +214,19 @@ static void keep_value(void *user, const sslrl_state *s, const sslrl_decision *d
     if (pl->n_values == pl->cap_values) {
         int cap = pl->cap_values ? 2 * pl->cap_values : 256;
         double *v = realloc(pl->values, sizeof(double) * (size_t)cap);
-        if (!v) {
+        if (v)
+            pl->values = v;
+        double *c = v ? realloc(pl->costs, sizeof(double) * (size_t)cap) : NULL;
+        if (!c) {
             pl->oom = 1;
             return;
         }
-        pl->values = v;
+        pl->costs = c;
         pl->cap_values = cap;
     }
+    if (pl->n_values == 0)
+        pl->start_goal = d->goal_chance;
+    pl->costs[pl->n_values] = d->cost;
     pl->values[pl->n_values++] = d->value;
 }
 
@@ -233,7 +280,41 @@ typedef struct tally {
     long total_steps;
     double seconds;
     calib values;          /* a net's values against the realised cost-to-go */
+    calib costs;           /* its calibrated costs, when it has a calibration */
+    double start_goal;     /* the sum of the goal chances at the starts */
 } tally;
+
+/* --fit-calibration: the map of the values played, written with the file's
+ * net and record to o->fit_path. Returns 0 or 1. */
+static int fit_and_write(const options *o, policy *pl, const tally *t)
+{
+    sslrl_weights_meta meta = pl->meta;
+    if (calib_fit(&t->values, (int)o->groups, (int)o->knots, pl->p.decision_step, (int)o->n,
+                  seed_base(o) + (uint64_t)o->first, &meta.calib) != 0) {
+        fprintf(stderr, "sslrl-eval: cannot fit the calibration (no decisions, or out of memory)\n");
+        return 1;
+    }
+    char why[256];
+    int rc = sslrl_value_calibration_check(&meta.calib, why, sizeof why);
+    if (rc == SSLRL_OK)
+        rc = sslrl_weights_save(o->fit_path, sslrl_skill_mlp(pl->k), &meta);
+    else
+        fprintf(stderr, "sslrl-eval: the fitted calibration is impossible: %s\n", why);
+    if (rc != SSLRL_OK) {
+        fprintf(stderr, "sslrl-eval: cannot write %s: %s\n", o->fit_path, sslrl_strerror(rc));
+        return 1;
+    }
+    if (!o->quiet) {
+        const sslrl_value_calibration *c = &meta.calib;
+        fprintf(stderr, "sslrl-eval: wrote %s with a calibration of %d knots from %d episodes:\n"
+                        "  from_s  value    cost     goal     time_to_end_s\n", o->fit_path, c->n,
+                c->episodes);
+        for (int k = 0; k < c->n; k++)
+            fprintf(stderr, "  %6.2f  %.5f  %.4f  %.4f  %.2f\n", c->time[k], c->value[k], c->cost[k],
+                    c->goal[k], c->steps[k] * pl->p.decision_step);
+    }
+    return 0;
+}
 
 /* Plays the n episodes (their seeds, --episodes-csv, progress). Returns 0
  * or 1. */
@@ -249,7 +330,7 @@ static int run(const options *o, policy *pl, tally *t)
     }
     double t0 = tool_now(), last = t0;
     for (long i = 0; i < o->n; i++) {
-        uint64_t seed = (o->validation ? TOOL_VALIDATION_SEED_BASE : SSLRL_TEST_SEED_BASE) + (uint64_t)(o->first + i);
+        uint64_t seed = seed_base(o) + (uint64_t)(o->first + i);
         sslrl_state fin;
         int steps = 0, rc = play_one(o, pl, seed, &fin, &steps);
         if (rc != SSLRL_OK) {
@@ -258,8 +339,13 @@ static int run(const options *o, policy *pl, tally *t)
         }
         t->causes[fin.outcome]++;
         t->total_steps += steps;
-        if (pl->k && (pl->oom || calib_add_episode(&t->values, o->first + i, pl->values, pl->n_values,
-                                                   (sslrl_outcome)fin.outcome) != 0)) {
+        t->start_goal += pl->start_goal;
+        const sslrl_outcome out = (sslrl_outcome)fin.outcome;
+        const int calibrated = pl->k && pl->n_values > 0 && pl->start_goal >= 0;
+        if (pl->k && (pl->oom ||
+                      calib_add_episode(&t->values, o->first + i, pl->values, pl->n_values, out) != 0 ||
+                      (calibrated &&
+                       calib_add_episode(&t->costs, o->first + i, pl->costs, pl->n_values, out) != 0))) {
             fprintf(stderr, "sslrl-eval: out of memory\n");
             return 1;
         }
@@ -288,11 +374,11 @@ static int run(const options *o, policy *pl, tally *t)
     return 0;
 }
 
-static void report_json_calibration(const calib_summary *c)
+static void report_json_calibration(const char *key, const calib_summary *c)
 {
-    printf(", \"calibration\": {\"decisions\": %ld, \"mean_predicted\": %.4f, \"mean_realised\": %.4f, "
-           "\"bias\": %.4f, \"ece\": %.4f, \"spearman\": %.4f, \"bins\": [",
-           c->n, c->mean_pred, c->mean_real, c->bias, c->ece, c->spearman);
+    printf(", \"%s\": {\"decisions\": %ld, \"mean_predicted\": %.4f, \"mean_realised\": %.4f, "
+           "\"bias\": %.4f, \"bias_se\": %.4f, \"ece\": %.4f, \"spearman\": %.4f, \"bins\": [",
+           key, c->n, c->mean_pred, c->mean_real, c->bias, c->bias_se, c->ece, c->spearman);
     for (int b = 0; b < CALIB_BINS; b++)
         printf("%s{\"n\": %ld, \"predicted\": %.4f, \"realised\": %.4f}", b ? ", " : "", c->bin_n[b],
                c->bin_pred[b], c->bin_real[b]);
@@ -301,11 +387,13 @@ static void report_json_calibration(const calib_summary *c)
            c->n_start, c->start_bias, c->start_sd_pred, c->start_sd_real, c->start_spearman);
 }
 
-static void report_text_calibration(const calib_summary *c)
+static void report_text_calibration(const char *what, const calib_summary *c)
 {
-    printf("  values against the realised cost-to-go, %ld decisions: bias %+.4f (predicted %.4f, "
-           "realised %.4f), ECE %.4f (%d equal-count bins), Spearman %.3f\n",
-           c->n, c->bias, c->mean_pred, c->mean_real, c->ece, CALIB_BINS, c->spearman);
+    printf("  %s against the realised cost-to-go, %ld decisions: bias %+.4f +- %.4f (1.96 "
+           "standard errors, episodes as clusters; predicted %.4f, realised %.4f), ECE %.4f (%d "
+           "equal-count bins), Spearman %.3f\n",
+           what, c->n, c->bias, 1.96 * c->bias_se, c->mean_pred, c->mean_real, c->ece, CALIB_BINS,
+           c->spearman);
     printf("  at the %ld starts: bias %+.4f, sd predicted %.4f / realised %.4f, Spearman %.3f\n", c->n_start,
            c->start_bias, c->start_sd_pred, c->start_sd_real, c->start_spearman);
 }
@@ -317,8 +405,9 @@ static void report(const options *o, const tally *t)
     double lo, hi;
     tool_wilson(goals, (int)n, &lo, &hi);
     const char *what = o->shooter ? "hand-written shooter" : o->scripted ? "scripted baseline" : o->path;
-    calib_summary cs;
+    calib_summary cs, cc;
     int have_calib = !o->scripted && calib_summarise(&t->values, &cs) == 0;
+    int have_costs = have_calib && calib_summarise(&t->costs, &cc) == 0;
     if (o->json) {
         printf("{\"experiment\": %ld, \"policy\": \"%s\", \"episodes\": %ld, \"first\": %ld, "
                "\"goals\": %d, \"success_rate\": %.4f, \"wilson95\": [%.4f, %.4f], \"causes\": {",
@@ -327,7 +416,11 @@ static void report(const options *o, const tally *t)
             printf("%s\"%s\": %d", c > 1 ? ", " : "", sslrl_outcome_name((sslrl_outcome)c), t->causes[c]);
         printf("}, \"mean_steps\": %.1f, \"seconds\": %.1f", (double)t->total_steps / n, t->seconds);
         if (have_calib)
-            report_json_calibration(&cs);
+            report_json_calibration("calibration", &cs);
+        if (have_costs) {
+            report_json_calibration("calibrated", &cc);
+            printf(", \"start_goal_chance\": %.4f", t->start_goal / n);
+        }
         printf("}\n");
     } else {
         printf("experiment %ld, %s: %d/%ld goals = %.1f %% (95 %% Wilson %.1f-%.1f %%)\n", o->exp_id, what,
@@ -337,7 +430,12 @@ static void report(const options *o, const tally *t)
                 printf("  %-10s %d\n", sslrl_outcome_name((sslrl_outcome)c), t->causes[c]);
         printf("  mean %.1f decisions per episode, %.1f s\n", (double)t->total_steps / n, t->seconds);
         if (have_calib)
-            report_text_calibration(&cs);
+            report_text_calibration("values", &cs);
+        if (have_costs) {
+            report_text_calibration("the file's calibrated costs", &cc);
+            printf("  mean goal chance at the starts %.3f, goal rate %.3f\n", t->start_goal / n,
+                   (double)goals / n);
+        }
     }
 }
 
@@ -353,12 +451,17 @@ int main(int argc, char **argv)
     memset(&t, 0, sizeof t);
     rc = set_up(&o, &pl);
     calib_init(&t.values, o.gamma > 0 ? o.gamma : 1.0);
+    calib_init(&t.costs, o.gamma > 0 ? o.gamma : 1.0);
     if (rc == 0)
         rc = run(&o, &pl, &t);
     if (rc == 0)
         report(&o, &t);
+    if (rc == 0 && o.fit_path)
+        rc = fit_and_write(&o, &pl, &t);
     calib_free(&t.values);
+    calib_free(&t.costs);
     free(pl.values);
+    free(pl.costs);
     sslrl_skill_destroy(pl.k);
     sslrl_world_destroy(pl.w);
     return rc;

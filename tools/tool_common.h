@@ -90,5 +90,8 @@ static inline uint64_t tool_train_seed(uint64_t seed, uint64_t i)
 #define TOOL_CURVE_SEED_BASE 900000000ull
 /* Validation episodes (hyperparameter choice): past the learning-curve seeds. */
 #define TOOL_VALIDATION_SEED_BASE 950000000ull
+/* Value-calibration episodes (sslrl-eval --fit-calibration): past the
+ * validation seeds, before the test seeds. */
+#define TOOL_CALIBRATION_SEED_BASE 975000000ull
 
 #endif

@@ -82,6 +82,13 @@ typedef struct sslrl_decision {
     sslrl_command command; /* the command of that action */
     int n_rollouts;        /* ODE rollouts this decision ran (ghost and
                               kick checks included) */
+    /* What `value` means in episodes, from the skill's value calibration
+     * (sslrl_value_calibration in weights.h; a file's, or one set with
+     * sslrl_skill_set_calibration()); -1 each when it has none. The
+     * decision itself never depends on them. */
+    double cost;           /* expected cost-to-go */
+    double goal_chance;    /* chance the episode ends in a goal */
+    double time_to_end;    /* expected seconds to the episode's end */
 } sslrl_decision;
 
 /* Creates a skill for experiment e (copied) on world parameters p with a
@@ -101,6 +108,11 @@ int sslrl_skill_create(const sslrl_experiment *e, const sslrl_world_params *p,
  * into err (errlen bytes, may be NULL / 0). */
 int sslrl_skill_load(const char *path, int expect_experiment, sslrl_skill **out,
                      sslrl_weights_meta *meta, char *err, size_t errlen);
+/* Sets the map from the value to what it means in episodes (copied; NULL
+ * or n = 0: none). sslrl_skill_load() sets the file's. Returns SSLRL_OK or
+ * SSLRL_EINVAL (a map sslrl_value_calibration_check() refuses: the old
+ * one stays). */
+int sslrl_skill_set_calibration(sslrl_skill *k, const sslrl_value_calibration *c);
 /* Frees a skill; NULL is ignored. */
 void sslrl_skill_destroy(sslrl_skill *k);
 

@@ -21,7 +21,8 @@
 extern "C" {
 #endif
 
-#define SSLRL_WEIGHTS_VERSION 3 /* 2: the robot model and its parameters; 3: the SSL body */
+#define SSLRL_WEIGHTS_VERSION 4 /* 2: the robot model and its parameters; 3: the SSL body;
+                                   4: the value calibration (version 3 files still load) */
 
 /* How a net was trained (recorded, not used at run time). */
 typedef struct sslrl_train_meta {
@@ -42,17 +43,61 @@ typedef struct sslrl_train_meta {
     double guide;          /* initial probability of a scripted exploratory step */
 } sslrl_train_meta;
 
+/* What a skill's value means in episodes: a map, fitted on episodes of the
+ * file's experiment and world that neither training nor the test seeds
+ * use, from the lookahead's value (min_a q_a, a ranking score) and the
+ * skill's time to what followed decisions of that value at that time: the
+ * realised cost-to-go (0.01 a remaining decision, discounted by the file's
+ * gamma, plus 1 for a failure), the fraction that ended in a goal and the
+ * decisions left to the episode's end.
+ *
+ * The knots come in groups of one `time` each (the group holds from that
+ * skill time on, until the next group's): the times never decrease, the
+ * first is 0; within a group the values strictly increase and the costs
+ * never decrease, so a lower value never means a higher cost. Between a
+ * group's knots the map is linear; outside them, the end knot's. n = 0:
+ * the file has none (every version 3 file). */
+#define SSLRL_CALIBRATION_MAX_KNOTS 64
+typedef struct sslrl_value_calibration {
+    int n;                 /* knots, 0..SSLRL_CALIBRATION_MAX_KNOTS */
+    int episodes;          /* episodes it was fitted on (>= 1 when n > 0) */
+    uint64_t first_seed;   /* their seeds: first_seed + 0 .. episodes - 1 */
+    double time[SSLRL_CALIBRATION_MAX_KNOTS];  /* s, the knot's group; in [0, 1000] */
+    double value[SSLRL_CALIBRATION_MAX_KNOTS]; /* in [0, 1] */
+    double cost[SSLRL_CALIBRATION_MAX_KNOTS];  /* in [0, 100] */
+    double goal[SSLRL_CALIBRATION_MAX_KNOTS];  /* in [0, 1] */
+    double steps[SSLRL_CALIBRATION_MAX_KNOTS]; /* in [0, 1e6] */
+} sslrl_value_calibration;
+
+/* What the map says of one value. */
+typedef struct sslrl_value_estimate {
+    double cost;   /* expected cost-to-go */
+    double goal;   /* chance the episode ends in a goal */
+    double steps;  /* expected decisions to the episode's end */
+} sslrl_value_estimate;
+
+/* Returns SSLRL_OK if c is a map a file may carry (the bounds and order
+ * above, n = 0 included), else SSLRL_EINVAL with the first problem in why
+ * (n bytes, may be NULL / 0), naming the knot and the bound. */
+int sslrl_value_calibration_check(const sslrl_value_calibration *c, char *why, size_t n);
+/* The map at value v and skill time t (s; c checked, n >= 1). */
+sslrl_value_estimate sslrl_value_calibration_apply(const sslrl_value_calibration *c, double v,
+                                                   double t);
+
 typedef struct sslrl_weights_meta {
     int experiment;               /* 1..6 */
     sslrl_world_params world;     /* physics and field it was trained on */
     sslrl_train_meta train;
+    sslrl_value_calibration calib; /* n = 0: none */
 } sslrl_weights_meta;
 
 /* Writes m and meta to path (atomically: a temporary file path.tmpXXXXXX in
  * the same directory, fsync'd, renamed into place; mode 0644). Refuses with
  * SSLRL_EINVAL what load would refuse: experiment out of 1..6, a net whose
  * input count is not the experiment's n_features, a non-finite world or
- * training value, an unknown defense shape, a negative count. Returns
+ * training value, an unknown defense shape, a negative count, a
+ * calibration that sslrl_value_calibration_check() refuses. Always writes
+ * the current version. Returns
  * SSLRL_OK, SSLRL_EINVAL, SSLRL_ENOMEM or SSLRL_EIO. */
 int sslrl_weights_save(const char *path, const sslrl_mlp *m, const sslrl_weights_meta *meta);
 
@@ -71,7 +116,9 @@ int sslrl_weights_save(const char *path, const sslrl_mlp *m, const sslrl_weights
  * bounds (sslrl_world_params_validate(), whose reason the message
  * carries), the training record's rates and counts, the normalisation
  * (|offset| <= 1e6, 1e-6 <= |scale| <= 1e6) and the net's parameters
- * (|p| <= 1e6); any of these is SSLRL_EFORMAT. The file is opened without
+ * (|p| <= 1e6) and the calibration (sslrl_value_calibration_check());
+ * any of these is SSLRL_EFORMAT. Versions 3 and 4 load; a version 3 file
+ * has no calibration (meta->calib.n = 0). The file is opened without
  * blocking (O_NONBLOCK): a FIFO, a device or a directory is refused
  * (SSLRL_EIO, "not a regular file") without waiting for a writer. */
 int sslrl_weights_load(const char *path, int expect_experiment, int max_batch,

@@ -3,7 +3,8 @@
  * Whatever the bytes: a return code, a one-line message that starts with
  * the name, no net unless it succeeded. What it accepts must be usable
  * without a second check: its world builds in ODE and steps, an episode
- * can be placed on its field, and its net gives a finite value.
+ * can be placed on its field, its net gives a finite value, and its value
+ * calibration reads any value at any time as finite numbers in bounds.
  * Run by `make fuzz` (corpus: tests/fuzz/corpus/weights). */
 #include <math.h>
 #include <stdint.h>
@@ -41,6 +42,16 @@ static void check_accepted(sslrl_mlp *m, const sslrl_weights_meta *meta)
     sslrl_experiment_features(&e, &meta->world, &s, x);
     if (sslrl_mlp_forward(m, x, &y) != SSLRL_OK || !isfinite(y))
         abort();
+    const sslrl_value_calibration *cal = &meta->calib;
+    if (sslrl_value_calibration_check(cal, NULL, 0) != SSLRL_OK)
+        abort();
+    for (int i = 0; cal->n > 0 && i < 4; i++) {
+        const double v[] = {-1, 0, y, 2}, t[] = {-1, 0, 5, 2000};
+        sslrl_value_estimate est = sslrl_value_calibration_apply(cal, v[i], t[i]);
+        if (!(est.cost >= 0 && est.cost <= 100 && est.goal >= 0 && est.goal <= 1 &&
+              est.steps >= 0 && est.steps <= 1e6))
+            abort();
+    }
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
