@@ -107,9 +107,27 @@ static void test_csv(void **state)
     char buf[256] = {0};
     FILE *f = fmemopen(buf, sizeof buf - 1, "w");
     assert_non_null(f);
-    assert_int_equal(calib_write_csv(&c, f), 0);
+    assert_int_equal(calib_write_csv(&c, NULL, f), 0);
     fclose(f);
     assert_string_equal(buf, "episode,step,predicted,realised\n3,0,0.250000,0.010000\n3,1,0.125000,0.000000\n");
+    /* with the calibrated costs of the same decisions, a fifth column */
+    calib k;
+    calib_init(&k, 1.0);
+    double w[2] = {0.5, 0.0625};
+    assert_int_equal(calib_add_episode(&k, 3, w, 2, SSLRL_OUTCOME_GOAL), 0);
+    memset(buf, 0, sizeof buf);
+    f = fmemopen(buf, sizeof buf - 1, "w");
+    assert_non_null(f);
+    assert_int_equal(calib_write_csv(&c, &k, f), 0);
+    fclose(f);
+    assert_string_equal(buf, "episode,step,predicted,realised,calibrated\n"
+                             "3,0,0.250000,0.010000,0.500000\n3,1,0.125000,0.000000,0.062500\n");
+    /* of other decisions: refused */
+    assert_int_equal(calib_add_episode(&k, 4, w, 1, SSLRL_OUTCOME_GOAL), 0);
+    f = fmemopen(buf, sizeof buf - 1, "w");
+    assert_int_equal(calib_write_csv(&c, &k, f), -1);
+    fclose(f);
+    calib_free(&k);
     calib_free(&c);
 }
 

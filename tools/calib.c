@@ -329,10 +329,17 @@ int calib_fit(const calib *c, int groups, int knots, double decision_step, int e
     return 0;
 }
 
-int calib_write_csv(const calib *c, FILE *f)
+int calib_write_csv(const calib *c, const calib *calibrated, FILE *f)
 {
-    fprintf(f, "episode,step,predicted,realised\n");
-    for (size_t i = 0; i < c->n; i++)
-        fprintf(f, "%ld,%d,%.6f,%.6f\n", c->episode[i], c->step[i], c->pred[i], c->real[i]);
+    const int cal = calibrated && calibrated->n > 0;
+    if (cal && calibrated->n != c->n)
+        return -1;
+    fprintf(f, "episode,step,predicted,realised%s\n", cal ? ",calibrated" : "");
+    for (size_t i = 0; i < c->n; i++) {
+        fprintf(f, "%ld,%d,%.6f,%.6f", c->episode[i], c->step[i], c->pred[i], c->real[i]);
+        if (cal)
+            fprintf(f, ",%.6f", calibrated->pred[i]);
+        fputc('\n', f);
+    }
     return ferror(f) ? -1 : 0;
 }

@@ -58,8 +58,10 @@ int calib_summarise(const calib *c, calib_summary *s);
  * -1 with nothing added, groups x knots beyond 64 or out of memory. */
 int calib_fit(const calib *c, int groups, int knots, double decision_step, int episodes,
               uint64_t first_seed, sslrl_value_calibration *out);
-/* One CSV line per decision: episode,step,predicted,realised. Returns 0 or
- * -1 (write error). */
-int calib_write_csv(const calib *c, FILE *f);
+/* One CSV line per decision: episode,step,predicted,realised, and with
+ * `calibrated` (the same decisions, the calibrated costs as pred; NULL or
+ * empty: none) a fifth column, calibrated. Returns 0 or -1 (write error,
+ * or calibrated of other decisions). */
+int calib_write_csv(const calib *c, const calib *calibrated, FILE *f);
 
 #endif

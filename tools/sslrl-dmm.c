@@ -28,6 +28,7 @@ typedef struct result {
     int exp;
     int outcome;          /* 0 while not finished, -1 if refused by the server */
     int steps;
+    double start_chance;  /* the server's goal_chance at the first decision; -1: none */
 } result;
 
 typedef struct dmm {
@@ -57,9 +58,9 @@ static void episode_done(play *pl, play_robot *r, int outcome)
     d->results[r->job].steps = r->steps;
 }
 
-/* --verify: the same decision, bit for bit, from the local lookahead on
- * what the request told the server (a request has no ball spin: the
- * server takes the ball as rolling). */
+/* --verify: the same decision and its calibrated reading, bit for bit,
+ * from the local lookahead on what the request told the server (a request
+ * has no ball spin: the server takes the ball as rolling). */
 static int verify(play *pl, play_robot *r, const sslrl_skill_reply_t *rp)
 {
     dmm *d = pl->hooks.user;
@@ -69,7 +70,10 @@ static int verify(play *pl, play_robot *r, const sslrl_skill_reply_t *rp)
     sslrl_decision dec;
     d->verify_checked++;
     if (sslrl_skill_decide(local, &told, &dec) != SSLRL_OK || dec.action != rp->action ||
-        memcmp(&dec.value, &rp->value, sizeof dec.value) != 0) {
+        memcmp(&dec.value, &rp->value, sizeof dec.value) != 0 ||
+        memcmp(&dec.goal_chance, &rp->goal_chance, sizeof dec.goal_chance) != 0 ||
+        memcmp(&dec.time_to_end, &rp->time_to_end, sizeof dec.time_to_end) != 0 ||
+        memcmp(&dec.cost, &rp->expected_cost, sizeof dec.cost) != 0) {
         if (d->verify_differ++ < 5)
             fprintf(stderr, "sslrl-dmm: experiment %d episode %lld step %d: server chose %d "
                     "(%.17g), the local lookahead %d (%.17g)\n", r->exp, (long long)r->episode,
@@ -78,13 +82,24 @@ static int verify(play *pl, play_robot *r, const sslrl_skill_reply_t *rp)
     return 0;
 }
 
+/* Every command: its first goal chance kept for the report, then --verify
+ * where there are local skills. */
+static int on_command(play *pl, play_robot *r, const sslrl_skill_reply_t *rp)
+{
+    dmm *d = pl->hooks.user;
+    if (r->steps == 0)
+        d->results[r->job].start_chance = rp->goal_chance;
+    return pl->skills[r->exp].local ? verify(pl, r, rp) : 0;
+}
+
 /* ---- reporting ------------------------------------------------------------------ */
 
 /* One line per experiment; returns 0 if every episode finished. */
 static int print_outcomes(const dmm *d, int e)
 {
-    int n = 0, goals = 0, refused = 0, unfinished = 0;
+    int n = 0, goals = 0, refused = 0, unfinished = 0, n_chance = 0;
     long steps = 0;
+    double chance = 0;
     int by_outcome[SSLRL_OUTCOME_COUNT] = {0};
     for (int j = 0; j < d->n_jobs; j++) {
         const result *r = &d->results[j];
@@ -97,14 +112,23 @@ static int print_outcomes(const dmm *d, int e)
         } else {
             n++;
             steps += r->steps;
+            if (r->start_chance >= 0) {
+                chance += r->start_chance;
+                n_chance++;
+            }
             by_outcome[r->outcome]++;
             goals += r->outcome == SSLRL_OUTCOME_GOAL;
         }
     }
     double lo, hi;
     tool_wilson(goals, n, &lo, &hi);
-    printf("%-4d %8d %6d %8.1f%% %7.1f-%5.1f%% %10.1f  ", e, n, goals,
-           n ? 100.0 * goals / n : 0.0, 100 * lo, 100 * hi, n ? (double)steps / n : 0.0);
+    printf("%-4d %8d %6d %8.1f%% %7.1f-%5.1f%% ", e, n, goals, n ? 100.0 * goals / n : 0.0,
+           100 * lo, 100 * hi);
+    if (n_chance == n && n > 0)
+        printf("%13.1f%% ", 100 * chance / n);
+    else
+        printf("%14s ", "-");
+    printf("%10.1f  ", n ? (double)steps / n : 0.0);
     for (int k = 1; k < SSLRL_OUTCOME_COUNT; k++)
         if (by_outcome[k])
             printf("%s %d  ", sslrl_outcome_name((sslrl_outcome)k), by_outcome[k]);
@@ -169,8 +193,8 @@ static int run_dmm(play *pl, dmm *d)
            "through sslrl-server (%s -> %s)\n",
            o->episodes, (unsigned long long)o->play.seed_base, o->robots,
            o->rate > 0 ? "paced" : "flat out", o->play.request_url, o->play.reply_url);
-    printf("%-4s %8s %6s %9s %17s %10s  %s\n", "exp", "episodes", "goals", "success", "95% Wilson",
-           "mean_steps", "outcomes");
+    printf("%-4s %8s %6s %9s %17s %14s %10s  %s\n", "exp", "episodes", "goals", "success",
+           "95% Wilson", "chance@start", "mean_steps", "outcomes");
     for (int i = 0; i < o->play.n_skills; i++)
         ok &= print_outcomes(d, o->play.skills[i]) == 0;
     print_latency(pl, o, took);
@@ -255,10 +279,10 @@ int main(int argc, char **argv)
         return 1;
     for (int i = 0; i < o.play.n_skills; i++)
         for (int j = 0; j < o.episodes; j++)
-            d.results[i * o.episodes + j].exp = o.play.skills[i];
+            d.results[i * o.episodes + j] = (result){.exp = o.play.skills[i], .start_chance = -1};
     const play_hooks hooks = {.next_episode = next_episode,
                               .episode_done = episode_done,
-                              .on_command = o.play.local_skills ? verify : NULL,
+                              .on_command = on_command,
                               .user = &d};
     rc = play_open(&pl, &o.play, o.robots, &hooks, "sslrl-dmm") < 0 ? 1 : run_dmm(&pl, &d);
     if (play_interrupted) {

@@ -49,7 +49,8 @@ static void usage(FILE *f)
             "                     the ball taken as rolling, its spin unknown; the episode\n"
             "                     still moves on the true state\n"
             "      --calibration-csv FILE  one line per decision (episode, step, predicted and\n"
-            "                     realised cost-to-go); tools/plot_calibration.py draws it\n"
+            "                     realised cost-to-go, and the file's calibrated cost if it has\n"
+            "                     a calibration); tools/plot_calibration.py draws it\n"
             "  -q, --quiet        no progress on stderr\n");
 }
 
@@ -304,7 +305,7 @@ static int fit_and_write(const options *o, policy *pl, const tally *t)
         fprintf(stderr, "sslrl-eval: cannot write %s: %s\n", o->fit_path, sslrl_strerror(rc));
         return 1;
     }
-    if (!o->quiet) {
+    { /* the map itself (not progress: also with -q) */
         const sslrl_value_calibration *c = &meta.calib;
         fprintf(stderr, "sslrl-eval: wrote %s with a calibration of %d knots from %d episodes:\n"
                         "  from_s  value    cost     goal     time_to_end_s\n", o->fit_path, c->n,
@@ -365,7 +366,7 @@ static int run(const options *o, policy *pl, tally *t)
     t->seconds = tool_now() - t0;
     if (o->calib_path) {
         FILE *f = fopen(o->calib_path, "w");
-        int bad = !f || calib_write_csv(&t->values, f) != 0;
+        int bad = !f || calib_write_csv(&t->values, &t->costs, f) != 0;
         if ((f && fclose(f) != 0) || bad) {
             fprintf(stderr, "sslrl-eval: cannot write %s: %s\n", o->calib_path, strerror(errno));
             return 1;
