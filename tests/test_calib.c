@@ -159,7 +159,8 @@ static void test_fit(void **state)
     assert_int_equal(sslrl_value_calibration_check(&m, why, sizeof why), SSLRL_OK);
     assert_int_equal(m.episodes, 200);
     assert_true(m.first_seed == 975000000ull);
-    /* three groups: from 0 (the starts), from step 1, from step 6 */
+    /* three groups: from 0 (the starts), from step 1, from step 6, each
+     * from half a step before its first step */
     assert_true(m.time[0] == 0);
     int groups = 1;
     for (int k = 1; k < m.n; k++)
@@ -176,7 +177,8 @@ static void test_fit(void **state)
     sslrl_value_estimate at = sslrl_value_calibration_apply(&m, 0.2, 0);
     assert_true(fabs(at.goal - 1) < 1e-9 && fabs(at.cost - 0.09) < 1e-9 && fabs(at.steps - 10) < 1e-6);
     assert_int_equal(m.n, 6);
-    assert_true(fabs(m.time[4] - 6 * 0.05) < 1e-12);
+    assert_true(fabs(m.time[2] - 0.5 * 0.05) < 1e-12);
+    assert_true(fabs(m.time[4] - 5.5 * 0.05) < 1e-12);
     /* the pool of 0.6 (80 episodes) and 0.7 (20, all goals) */
     int goals6 = 0;
     for (int e = 0; e < 200; e++)
@@ -188,6 +190,22 @@ static void test_fit(void **state)
     /* later, 3 decisions before the end (step 7): fewer steps left */
     sslrl_value_estimate late = sslrl_value_calibration_apply(&m, 0.2, 7 * 0.05);
     assert_true(late.steps < 5 && late.steps >= 1);
+    /* a state's time is a sum of substeps: step 1 may come a rounding
+     * short of 0.05 s, and must still read step 1's group, not the starts' */
+    const double t1 = nextafter(0.05, 0);
+    sslrl_value_estimate one = sslrl_value_calibration_apply(&m, 0.2, t1);
+    assert_true(fabs(one.steps - 7) < 1e-9); /* steps 1-5: 9 .. 5 left */
+    /* equal values whose mean drifts: a knot stays at the value itself */
+    calib_free(&c);
+    calib_init(&c, 1.0);
+    for (int e = 0; e < 1000; e++) {
+        double vs[1] = {e < 500 ? 0.03 : 0.3};
+        assert_int_equal(calib_add_episode(&c, e, vs, 1, e % 3 ? SSLRL_OUTCOME_GOAL : SSLRL_OUTCOME_OUT), 0);
+    }
+    assert_int_equal(calib_fit(&c, 1, 4, 0.05, 1000, 0, &m), 0);
+    assert_int_equal(sslrl_value_calibration_check(&m, why, sizeof why), SSLRL_OK);
+    for (int k = 0; k < m.n; k++)
+        assert_true(m.value[k] == 0.03 || m.value[k] == 0.3);
     /* too many knots for a file */
     assert_int_equal(calib_fit(&c, 8, 9, 0.05, 200, 0, &m), -1);
     calib_free(&c);

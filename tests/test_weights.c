@@ -223,6 +223,7 @@ static void assert_meta_equal(const sslrl_weights_meta *a, const sslrl_weights_m
     assert_int_equal(ca->episodes, cb->episodes);
     assert_true(ca->first_seed == cb->first_seed);
     for (int k = 0; k < ca->n; k++) {
+        assert_true(same_bits(ca->time[k], cb->time[k]));
         assert_true(same_bits(ca->value[k], cb->value[k]));
         assert_true(same_bits(ca->cost[k], cb->cost[k]));
         assert_true(same_bits(ca->goal[k], cb->goal[k]));
@@ -1193,6 +1194,20 @@ static void test_file_tools(void **state)
     assert_true(got.world.ball_decel == 0.25);
     assert_int_equal(got.calib.n, 0);
     sslrl_mlp_destroy(back);
+    /* sizes that do not add up (checksum fixed): refused with a message,
+     * the file left alone */
+    uint8_t *b = read_all(f->path, &len);
+    put_u32_at(b, OFF_SIZES + 4, 900);
+    sslrl_test_fix_crc(b, len);
+    write_all(f->path, b, len);
+    snprintf(cmd, sizeof cmd, "tools/weights-set %s ball_decel=0.25 > /dev/null 2>&1", f->path);
+    rc = system(cmd);
+    assert_true(WIFEXITED(rc) && WEXITSTATUS(rc) == 1);
+    after = read_all(f->path, &len2);
+    assert_int_equal(len2, len);
+    assert_memory_equal(after, b, len);
+    free(after);
+    free(b);
     free(old);
     free(v4);
     sslrl_mlp_destroy(m);

@@ -248,6 +248,7 @@ int calib_summarise(const calib *c, calib_summary *s)
 /* A run of decisions with its sums, for calib_fit(). */
 typedef struct bin {
     double n, value, cost, goal, left;
+    double lo, hi; /* its smallest and largest value */
 } bin;
 
 /* The knots of one time group: decisions idx[0..m-1], sorted here by
@@ -264,9 +265,10 @@ static void fit_group(const calib *c, keyed *k, size_t m, int knots, double time
     const double per_bin = (double)m / knots;
     for (size_t j = 0; j < m; j++) {
         if (nb == 0 || (b[nb - 1].n >= per_bin && k[j].v != k[j - 1].v && nb < knots))
-            b[nb++] = (bin){0, 0, 0, 0, 0};
+            b[nb++] = (bin){0, 0, 0, 0, 0, k[j].v, k[j].v};
         size_t i = k[j].i;
         bin *t = &b[nb - 1];
+        t->hi = k[j].v;
         t->n += 1;
         t->value += c->pred[i];
         t->cost += c->real[i];
@@ -283,13 +285,18 @@ static void fit_group(const calib *c, keyed *k, size_t m, int knots, double time
             lo->cost += hi->cost;
             lo->goal += hi->goal;
             lo->left += hi->left;
+            lo->hi = hi->hi;
             n--;
         }
     }
     for (int j = 0; j < n; j++) {
         int q = out->n++;
         out->time[q] = time;
-        out->value[q] = b[j].value / b[j].n;
+        /* the mean, kept inside the bin against rounding (the mean of equal
+         * values can drift past them): bins never overlap, so the knots'
+         * values strictly increase */
+        double mean = b[j].value / b[j].n;
+        out->value[q] = mean < b[j].lo ? b[j].lo : mean > b[j].hi ? b[j].hi : mean;
         out->cost[q] = b[j].cost / b[j].n;
         out->goal[q] = b[j].goal / b[j].n;
         out->steps[q] = b[j].left / b[j].n;
@@ -321,7 +328,9 @@ int calib_fit(const calib *c, int groups, int knots, double decision_step, int e
             to++;
         if (g == groups - 1)
             to = n;
-        const double time = g == 0 ? 0.0 : k[from].v * decision_step;
+        /* half a step before its first step: a state's time, a sum of
+         * substeps, may fall just short of step x decision_step */
+        const double time = g == 0 ? 0.0 : (k[from].v - 0.5) * decision_step;
         fit_group(c, k + from, to - from, knots, time, out);
         from = to;
     }

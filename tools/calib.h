@@ -51,7 +51,8 @@ int calib_summarise(const calib *c, calib_summary *s);
 /* The value calibration of everything added (pred taken as the lookahead's
  * value), in `groups` time groups: the episodes' first decisions, then
  * groups - 1 runs of equal counts by step (a step is decision_step
- * seconds), never splitting one step. In each, equal-count bins of pred,
+ * seconds), never splitting one step; a group holds from half a step
+ * before its first step. In each, equal-count bins of pred,
  * at most `knots` and never splitting equal values, merged where the
  * realised cost would fall (pool adjacent violators), each bin a knot at
  * its means. episodes and first_seed are recorded as given. Returns 0, or

@@ -43,6 +43,7 @@ static void on_request(const lcm_recv_buf_t *rb, const char *channel, void *user
     rp.robot_id = rq.robot_id;
     rp.skill = rq.skill;
     rp.status = SSLRL_SKILL_REPLY_T_STATUS_OK;
+    rp.expected_cost = rp.goal_chance = rp.time_to_end = -1; /* no calibration here */
     sslrl_skill_request_t_decode_cleanup(&rq);
     uint8_t buf[256];
     int n = sslrl_skill_reply_t_encode(buf, 0, (int)sizeof buf, &rp);

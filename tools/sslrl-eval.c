@@ -311,7 +311,7 @@ static int fit_and_write(const options *o, policy *pl, const tally *t)
                         "  from_s  value    cost     goal     time_to_end_s\n", o->fit_path, c->n,
                 c->episodes);
         for (int k = 0; k < c->n; k++)
-            fprintf(stderr, "  %6.2f  %.5f  %.4f  %.4f  %.2f\n", c->time[k], c->value[k], c->cost[k],
+            fprintf(stderr, "  %6.3f  %.9g  %.4f  %.4f  %.2f\n", c->time[k], c->value[k], c->cost[k],
                     c->goal[k], c->steps[k] * pl->p.decision_step);
     }
     return 0;

@@ -78,7 +78,8 @@ typedef struct sslrl_skill sslrl_skill;
 
 typedef struct sslrl_decision {
     int action;            /* argmin_a q_a */
-    double value;          /* min_a q_a: the predicted cost-to-go */
+    double value;          /* min_a q_a: the lookahead's predicted cost-to-go,
+                              a ranking score (see cost below) */
     sslrl_command command; /* the command of that action */
     int n_rollouts;        /* ODE rollouts this decision ran (ghost and
                               kick checks included) */

@@ -25,6 +25,9 @@ int main(int argc, char **argv)
     int rc = sslrl_experiment_get(meta.experiment, &e);
     if (rc == SSLRL_OK)
         rc = sslrl_skill_create(&e, &meta.world, net, meta.train.gamma, &skill);
+    /* what the values mean, if the file says (sslrl_skill_load() does this itself) */
+    if (rc == SSLRL_OK && (rc = sslrl_skill_set_calibration(skill, &meta.calib)) != SSLRL_OK)
+        sslrl_skill_destroy(skill);
     sslrl_mlp_destroy(net);
     if (rc != SSLRL_OK) {
         fprintf(stderr, "%s\n", sslrl_strerror(rc));
@@ -40,7 +43,8 @@ int main(int argc, char **argv)
         fprintf(stderr, "%s\n", sslrl_strerror(rc));
         return 1;
     }
-    printf("experiment %d: action %d, v %.2f m/s, omega %.3f rad/s, kick %d, cost-to-go %.3f\n",
-           e.id, d.action, d.command.v, d.command.omega, d.command.kick, d.value);
+    printf("experiment %d: action %d, v %.2f m/s, omega %.3f rad/s, kick %d, value %.3f, "
+           "goal chance %.3f\n",
+           e.id, d.action, d.command.v, d.command.omega, d.command.kick, d.value, d.goal_chance);
     return 0;
 }
