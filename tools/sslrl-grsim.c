@@ -213,6 +213,7 @@ typedef struct episode_result {
     sslrl_outcome outcome;
     int decisions, missed;
     double time;
+    double start_chance; /* the server's goal_chance at the first decision; -1: none */
 } episode_result;
 
 /* The project's terminal rules on what vision sees, plus the keeper's
@@ -233,6 +234,7 @@ static int play_episode(bridge *g, uint64_t seed, episode_result *res)
 {
     sslrl_state start, s;
     memset(res, 0, sizeof *res);
+    res->start_chance = -1;
     if (sslrl_experiment_start(&g->e, &g->p, seed, &start) != SSLRL_OK)
         return -1;
     memset(&g->robot, 0, sizeof g->robot);
@@ -278,6 +280,8 @@ static int play_episode(bridge *g, uint64_t seed, episode_result *res)
                 kick = sc.kick;
                 kick_speed = sslrl_world_kick_speed(&g->p);
             } else if (ask(g, &s)) {
+                if (res->decisions == 1)
+                    res->start_chance = g->reply.goal_chance;
                 double c = cos(s.robot[2]), sn = sin(s.robot[2]);
                 vx = g->reply.vx * c - g->reply.vy * sn;
                 vy = g->reply.vx * sn + g->reply.vy * c;
@@ -419,7 +423,7 @@ static int setup(bridge *g)
     return 0;
 }
 
-static int run(bridge *g, int *counts, int *goals)
+static int run(bridge *g, int *counts, int *goals, double *chance, int *n_chance)
 {
     for (int i = 0; i < g->o.episodes; i++) {
         uint64_t seed = SSLRL_TEST_SEED_BASE + (uint64_t)g->o.first + (uint64_t)i;
@@ -432,16 +436,23 @@ static int run(bridge *g, int *counts, int *goals)
         }
         counts[r.outcome]++;
         *goals += r.outcome == SSLRL_OUTCOME_GOAL;
-        if (!g->o.quiet)
-            printf("episode %d seed %llu: %-9s %5.2f s, %3d decisions%s\n", i,
-                   (unsigned long long)seed, sslrl_outcome_name(r.outcome), r.time, r.decisions,
-                   r.missed ? " (some unanswered in time)" : "");
+        if (r.start_chance >= 0) {
+            *chance += r.start_chance;
+            ++*n_chance;
+        }
+        if (!g->o.quiet) {
+            printf("episode %d seed %llu: %-9s %5.2f s, %3d decisions", i,
+                   (unsigned long long)seed, sslrl_outcome_name(r.outcome), r.time, r.decisions);
+            if (r.start_chance >= 0)
+                printf(", goal chance at the start %.3f", r.start_chance);
+            printf("%s\n", r.missed ? " (some unanswered in time)" : "");
+        }
         fflush(stdout);
     }
     return 0;
 }
 
-static void report(const bridge *g, const int *counts, int goals)
+static void report(const bridge *g, const int *counts, int goals, double chance, int n_chance)
 {
     double lo, hi;
     tool_wilson(goals, g->o.episodes, &lo, &hi);
@@ -451,6 +462,9 @@ static void report(const bridge *g, const int *counts, int goals)
     for (int o = 1; o < SSLRL_OUTCOME_COUNT; o++)
         if (counts[o] && o != SSLRL_OUTCOME_GOAL)
             printf("  %-10s %d\n", sslrl_outcome_name((sslrl_outcome)o), counts[o]);
+    if (n_chance > 0) /* what the weights' value calibration promised, in its model world */
+        printf("  mean goal chance the server gave at the start: %.3f (%d episodes)\n",
+               chance / n_chance, n_chance);
 }
 
 int main(int argc, char **argv)
@@ -462,10 +476,11 @@ int main(int argc, char **argv)
         return rc == 1 ? 0 : rc;
     if (setup(&g) < 0)
         return 1;
-    int counts[SSLRL_OUTCOME_COUNT] = {0}, goals = 0;
-    rc = run(&g, counts, &goals);
+    int counts[SSLRL_OUTCOME_COUNT] = {0}, goals = 0, n_chance = 0;
+    double chance = 0;
+    rc = run(&g, counts, &goals, &chance, &n_chance);
     if (rc == 0)
-        report(&g, counts, goals);
+        report(&g, counts, goals, chance, n_chance);
     if (g.csv)
         fclose(g.csv);
     if (g.tx && g.tx != g.rx)
