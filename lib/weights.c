@@ -400,22 +400,12 @@ sslrl_value_estimate sslrl_value_calibration_apply(const sslrl_value_calibration
     int to = from + 1;
     while (to < c->n && c->time[to] == c->time[from])
         to++;
-    int hi = from;
-    while (hi < to && c->value[hi] < v)
-        hi++;
-    int lo = hi;
-    double w = 0;
-    if (hi == to) {
-        lo = hi = to - 1;
-    } else if (hi > from) {
-        lo = hi - 1;
-        w = (v - c->value[lo]) / (c->value[hi] - c->value[lo]);
-    }
-    sslrl_value_estimate e = {
-        c->cost[lo] + w * (c->cost[hi] - c->cost[lo]),
-        c->goal[lo] + w * (c->goal[hi] - c->goal[lo]),
-        c->steps[lo] + w * (c->steps[hi] - c->steps[lo]),
-    };
+    /* the first knot whose value is v or more (the last if none; a NaN
+     * falls through to it too) */
+    int k = from;
+    while (k < to - 1 && !(v <= c->value[k]))
+        k++;
+    sslrl_value_estimate e = {c->cost[k], c->goal[k], c->steps[k]};
     return e;
 }
 

@@ -170,8 +170,8 @@ static void test_fit(void **state)
     for (int k = 0; k < m.n; k++) {
         if (k > 0 && m.time[k] == m.time[k - 1])
             assert_true(m.cost[k] >= m.cost[k - 1]);
-        /* two knots a group: 0.2, and 0.6 pooled with 0.7 */
-        assert_true(fabs(m.value[k] - 0.2) < 1e-12 || (m.value[k] > 0.6 && m.value[k] < 0.7));
+        /* two knots a group: up to 0.2, and 0.6 pooled with 0.7 (up to 0.7) */
+        assert_true(m.value[k] == 0.2 || m.value[k] == 0.7);
     }
     /* at the starts: value 0.2 always scores in 10 decisions */
     sslrl_value_estimate at = sslrl_value_calibration_apply(&m, 0.2, 0);
@@ -195,7 +195,29 @@ static void test_fit(void **state)
     const double t1 = nextafter(0.05, 0);
     sslrl_value_estimate one = sslrl_value_calibration_apply(&m, 0.2, t1);
     assert_true(fabs(one.steps - 7) < 1e-9); /* steps 1-5: 9 .. 5 left */
-    /* equal values whose mean drifts: a knot stays at the value itself */
+    /* on the episodes it was fitted on, the map gives every decision its
+     * bin's means, also where the cost jumps inside a bin (the last of
+     * four: 10 failures after 15 goals), so the mean prediction is the
+     * mean realised cost (an interpolation between the bins' mean values
+     * would predict less there) */
+    calib j;
+    calib_init(&j, 1.0);
+    for (int e = 0; e < 100; e++) {
+        double vs[1] = {0.3 + 0.001 * e};
+        assert_int_equal(calib_add_episode(&j, e, vs, 1, e < 90 ? SSLRL_OUTCOME_GOAL : SSLRL_OUTCOME_OUT), 0);
+    }
+    sslrl_value_calibration s;
+    assert_int_equal(calib_fit(&j, 1, 4, 0.05, 100, 0, &s), 0);
+    assert_int_equal(s.n, 4); /* three bins of goals, then the mixed one */
+    double pred = 0, real = 0;
+    for (size_t i = 0; i < j.n; i++) {
+        pred += sslrl_value_calibration_apply(&s, j.pred[i], 0).cost;
+        real += j.real[i];
+    }
+    assert_true(fabs(pred - real) < 1e-12);
+    calib_free(&j);
+    /* a bin's knot is its largest value itself (no mean that could drift
+     * past it) */
     calib_free(&c);
     calib_init(&c, 1.0);
     for (int e = 0; e < 1000; e++) {

@@ -746,8 +746,9 @@ static void fill_calib(sslrl_value_calibration *c)
     }
 }
 
-/* Saved and loaded bit for bit; read within the group of the skill's time,
- * between its knots linearly, and at its ends as the end knot. */
+/* Saved and loaded bit for bit; read within the group of the skill's time
+ * as a step function: the first knot whose value is at least the value's,
+ * the last above them all. */
 static void test_calibration_round_trip(void **state)
 {
     fixture *f = *state;
@@ -772,16 +773,17 @@ static void test_calibration_round_trip(void **state)
     sslrl_value_calibration c;
     fill_calib(&c);
     const struct { double v, t, cost, goal, steps; } at[] = {
-        {0.1, 0, 0.2, 0.9, 20},     {0.2, 0.5, 0.35, 0.75, 32.5}, {0.45, 1.99, 0.8, 0.35, 62.5},
-        {0.6, 0, 1.1, 0.1, 80},     {0.0, 0, 0.2, 0.9, 20},       {1.0, 1, 1.1, 0.1, 80},
-        {0.2, 2, 0.7, 0.5, 10},     {0.35, 9, 1.0, 0.35, 20},     {0.9, 2.5, 1.3, 0.2, 30},
-        {0.0, 50, 0.7, 0.5, 10},    {0.2, -1, 0.35, 0.75, 32.5},
+        {0.1, 0, 0.2, 0.9, 20},  {0.2, 0.5, 0.5, 0.6, 45},   {0.45, 1.99, 1.1, 0.1, 80},
+        {0.6, 0, 1.1, 0.1, 80},  {0.0, 0, 0.2, 0.9, 20},     {1.0, 1, 1.1, 0.1, 80},
+        {0.2, 2, 0.7, 0.5, 10},  {0.35, 9, 1.3, 0.2, 30},    {0.9, 2.5, 1.3, 0.2, 30},
+        {0.0, 50, 0.7, 0.5, 10}, {0.2, -1, 0.5, 0.6, 45},    {NAN, 0, 1.1, 0.1, 80},
+        {nextafter(0.3, 1), 0, 1.1, 0.1, 80},
     };
     for (size_t i = 0; i < sizeof at / sizeof at[0]; i++) {
         sslrl_value_estimate e = sslrl_value_calibration_apply(&c, at[i].v, at[i].t);
-        assert_float_equal(e.cost, at[i].cost, 1e-12);
-        assert_float_equal(e.goal, at[i].goal, 1e-12);
-        assert_float_equal(e.steps, at[i].steps, 1e-9);
+        if (e.cost != at[i].cost || e.goal != at[i].goal || e.steps != at[i].steps)
+            fail_msg("case %zu (value %g, time %g): %g %g %g", i, at[i].v, at[i].t, e.cost, e.goal,
+                     e.steps);
     }
     c.n = 1;
     sslrl_value_estimate one = sslrl_value_calibration_apply(&c, 0.7, 3);

@@ -247,8 +247,8 @@ int calib_summarise(const calib *c, calib_summary *s)
 
 /* A run of decisions with its sums, for calib_fit(). */
 typedef struct bin {
-    double n, value, cost, goal, left;
-    double lo, hi; /* its smallest and largest value */
+    double n, cost, goal, left;
+    double hi; /* its largest value */
 } bin;
 
 /* The knots of one time group: decisions idx[0..m-1], sorted here by
@@ -265,12 +265,11 @@ static void fit_group(const calib *c, keyed *k, size_t m, int knots, double time
     const double per_bin = (double)m / knots;
     for (size_t j = 0; j < m; j++) {
         if (nb == 0 || (b[nb - 1].n >= per_bin && k[j].v != k[j - 1].v && nb < knots))
-            b[nb++] = (bin){0, 0, 0, 0, 0, k[j].v, k[j].v};
+            b[nb++] = (bin){0, 0, 0, 0, k[j].v};
         size_t i = k[j].i;
         bin *t = &b[nb - 1];
         t->hi = k[j].v;
         t->n += 1;
-        t->value += c->pred[i];
         t->cost += c->real[i];
         t->goal += c->goal[i];
         t->left += c->left[i];
@@ -281,7 +280,6 @@ static void fit_group(const calib *c, keyed *k, size_t m, int knots, double time
         while (n > 1 && b[n - 1].cost / b[n - 1].n < b[n - 2].cost / b[n - 2].n) {
             bin *lo = &b[n - 2], *hi = &b[n - 1];
             lo->n += hi->n;
-            lo->value += hi->value;
             lo->cost += hi->cost;
             lo->goal += hi->goal;
             lo->left += hi->left;
@@ -292,11 +290,9 @@ static void fit_group(const calib *c, keyed *k, size_t m, int knots, double time
     for (int j = 0; j < n; j++) {
         int q = out->n++;
         out->time[q] = time;
-        /* the mean, kept inside the bin against rounding (the mean of equal
-         * values can drift past them): bins never overlap, so the knots'
-         * values strictly increase */
-        double mean = b[j].value / b[j].n;
-        out->value[q] = mean < b[j].lo ? b[j].lo : mean > b[j].hi ? b[j].hi : mean;
+        /* the bin's largest value: the map's step up to it (bins never
+         * overlap, so the knots' values strictly increase) */
+        out->value[q] = b[j].hi;
         out->cost[q] = b[j].cost / b[j].n;
         out->goal[q] = b[j].goal / b[j].n;
         out->steps[q] = b[j].left / b[j].n;

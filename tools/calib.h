@@ -54,8 +54,8 @@ int calib_summarise(const calib *c, calib_summary *s);
  * seconds), never splitting one step; a group holds from half a step
  * before its first step. In each, equal-count bins of pred,
  * at most `knots` and never splitting equal values, merged where the
- * realised cost would fall (pool adjacent violators), each bin a knot at
- * its means. episodes and first_seed are recorded as given. Returns 0, or
+ * realised cost would fall (pool adjacent violators), each bin a knot: its
+ * largest value, and its decisions' mean cost, goal rate and steps left. episodes and first_seed are recorded as given. Returns 0, or
  * -1 with nothing added, groups x knots beyond 64 or out of memory. */
 int calib_fit(const calib *c, int groups, int knots, double decision_step, int episodes,
               uint64_t first_seed, sslrl_value_calibration *out);

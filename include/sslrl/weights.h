@@ -54,8 +54,10 @@ typedef struct sslrl_train_meta {
  * The knots come in groups of one `time` each (the group holds from that
  * skill time on, until the next group's): the times never decrease, the
  * first is 0; within a group the values strictly increase and the costs
- * never decrease, so a lower value never means a higher cost. Between a
- * group's knots the map is linear; outside them, the end knot's. n = 0:
+ * never decrease, so a lower value never means a higher cost. A knot holds
+ * the values above the group's previous knot's up to its own (the first
+ * all below it, the last all above): a step function, which on the
+ * episodes it was fitted on gives every bin its own means exactly. n = 0:
  * the file has none (every version 3 file). */
 #define SSLRL_CALIBRATION_MAX_KNOTS 64
 typedef struct sslrl_value_calibration {
@@ -63,7 +65,7 @@ typedef struct sslrl_value_calibration {
     int episodes;          /* episodes it was fitted on (>= 1 when n > 0) */
     uint64_t first_seed;   /* their seeds: first_seed + 0 .. episodes - 1 */
     double time[SSLRL_CALIBRATION_MAX_KNOTS];  /* s, the knot's group; in [0, 1000] */
-    double value[SSLRL_CALIBRATION_MAX_KNOTS]; /* in [0, 1] */
+    double value[SSLRL_CALIBRATION_MAX_KNOTS]; /* in [0, 1]: the largest value it holds */
     double cost[SSLRL_CALIBRATION_MAX_KNOTS];  /* in [0, 100] */
     double goal[SSLRL_CALIBRATION_MAX_KNOTS];  /* in [0, 1] */
     double steps[SSLRL_CALIBRATION_MAX_KNOTS]; /* in [0, 1e6] */
