@@ -1,5 +1,6 @@
 /* The sslrl-server tests' shared fixture (support_server.h). */
 #include "support_server.h"
+#include "support_weights.h"
 
 #include <errno.h>
 #include <fcntl.h>
@@ -61,17 +62,10 @@ void fx_make_weights(const char *path, int e, uint64_t seed, sslrl_field_preset 
     meta.train.lr = 1e-3;
     meta.train.epochs = 10;
     if (e % 2 == 0) { /* even experiments carry a value calibration: two groups */
-        sslrl_value_calibration *c = &meta.calib;
-        const double t[] = {0, 0, 1, 1, 1}, v[] = {0.1, 0.8, 0.0, 0.5, 1.0};
-        c->n = 5;
-        c->episodes = 1;
-        for (int k = 0; k < c->n; k++) {
-            c->time[k] = t[k];
-            c->value[k] = v[k];
-            c->cost[k] = 0.1 + v[k] + t[k];
-            c->goal[k] = 1 - v[k];
-            c->steps[k] = 10 + 50 * v[k];
-        }
+        const double t[] = {0, 0, 1, 1, 1}, v[] = {0.1, 0.8, 0.0, 0.5, 1.0},
+                     cost[] = {0.2, 0.9, 1.1, 1.6, 2.1}, goal[] = {0.9, 0.2, 1.0, 0.5, 0.0},
+                     steps[] = {15, 50, 10, 35, 60};
+        sslrl_test_calibration(&meta.calib, 5, 1, t, v, cost, goal, steps);
     }
     assert_int_equal(sslrl_weights_save(path, m, &meta), SSLRL_OK);
     sslrl_mlp_destroy(m);

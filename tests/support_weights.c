@@ -77,3 +77,19 @@ int sslrl_test_patch_weights(const char *path, double from, double to)
     free(b);
     return count;
 }
+
+void sslrl_test_calibration(sslrl_value_calibration *c, int n, int episodes, const double *time,
+                            const double *value, const double *cost, const double *goal,
+                            const double *steps)
+{
+    memset(c, 0, sizeof *c);
+    c->n = n;
+    c->episodes = episodes;
+    for (int k = 0; k < n; k++) {
+        c->time[k] = time[k];
+        c->value[k] = value[k];
+        c->cost[k] = cost[k];
+        c->goal[k] = goal[k];
+        c->steps[k] = steps[k];
+    }
+}

@@ -1051,6 +1051,14 @@ static int run_example(const fixture *f, const char *py, const char *args, char 
     return rc;
 }
 
+/* run_example(), failing the test with the example's output unless it exits 0. */
+static void run_example_ok(const fixture *f, const char *py, const char *args, char *text, size_t n)
+{
+    int rc = run_example(f, py, args, text, n);
+    if (rc != 0)
+        fail_msg("dmm_example.py %s failed (%d):\n%s", args, rc, text);
+}
+
 static void expect_text(const char *text, const char *want)
 {
     if (!strstr(text, want))
@@ -1081,30 +1089,22 @@ static void test_python_dmm_example(void **state)
              f->dir, f->dir);
     if (system(cmd) != 0)
         fail_msg("lcm-gen -p failed: %s", cmd);
-    int rc = run_example(f, py, "--skill 3 --robot 5", text, sizeof text);
-    if (rc != 0)
-        fail_msg("dmm_example.py failed (%d):\n%s", rc, text);
+    run_example_ok(f, py, "--skill 3 --robot 5", text, sizeof text);
     expect_text(text, "status 0 (ok)");
     expect_text(text, "robot 5");
     expect_text(text, "action");
     expect_text(text, "no value calibration");
-    rc = run_example(f, py, "--skill 4 --robot 2", text, sizeof text);
-    if (rc != 0)
-        fail_msg("dmm_example.py --skill 4 failed (%d):\n%s", rc, text);
+    run_example_ok(f, py, "--skill 4 --robot 2", text, sizeof text);
     expect_text(text, "chance of a goal");
     expect_text(text, "s to the skill's end");
 
     /* --choose-shooter: robot 1, at the ball facing the goal, has the kick
      * the lookahead follows into the goal (value 0, known dynamics, whatever
      * the net); robot 0, half a metre away, cannot do better than a step. */
-    rc = run_example(f, py, "--skill 1 --choose-shooter", text, sizeof text);
-    if (rc != 0)
-        fail_msg("dmm_example.py --choose-shooter failed (%d):\n%s", rc, text);
+    run_example_ok(f, py, "--skill 1 --choose-shooter", text, sizeof text);
     expect_text(text, "robot 1: value 0.0000, kick yes");
     expect_text(text, "robot 1 shoots (the lower value)");
-    rc = run_example(f, py, "--skill 4 --choose-shooter", text, sizeof text);
-    if (rc != 0)
-        fail_msg("dmm_example.py --skill 4 --choose-shooter failed (%d):\n%s", rc, text);
+    run_example_ok(f, py, "--skill 4 --choose-shooter", text, sizeof text);
     expect_text(text, "robot 0: value");
     expect_text(text, ", chance of a goal ");
     expect_text(text, "shoots (the higher chance of a goal)");

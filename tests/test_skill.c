@@ -15,6 +15,7 @@
 #include "sslrl/error.h"
 #include "sslrl/rng.h"
 #include "sslrl/skill.h"
+#include "support_weights.h"
 #include "world_internal.h" /* the shield's rules */
 
 static sslrl_world_params P;
@@ -396,19 +397,10 @@ static void test_calibration_reads_the_value(void **st)
     (void)st;
     sslrl_skill *plain = make_skill(3, 11), *cal = make_skill(3, 11);
     sslrl_value_calibration c;
-    memset(&c, 0, sizeof c);
     const double t[] = {0, 0, 0, 1, 1}, v[] = {0.0, 0.2, 0.9, 0.1, 0.5},
                  cost[] = {0.05, 0.4, 1.2, 0.3, 0.9}, goal[] = {1, 0.7, 0.05, 0.8, 0.3},
                  steps[] = {5, 40, 100, 10, 30};
-    c.n = 5;
-    c.episodes = 10;
-    for (int i = 0; i < c.n; i++) {
-        c.time[i] = t[i];
-        c.value[i] = v[i];
-        c.cost[i] = cost[i];
-        c.goal[i] = goal[i];
-        c.steps[i] = steps[i];
-    }
+    sslrl_test_calibration(&c, 5, 10, t, v, cost, goal, steps);
     assert_int_equal(sslrl_skill_set_calibration(cal, &c), SSLRL_OK);
     const sslrl_experiment *e = sslrl_skill_experiment(plain);
     sslrl_rng r;

@@ -730,20 +730,11 @@ static void test_version_3_loads(void **state)
  * 0.5 / 1.1; from 2 s: the value 0.2 / 0.5 means cost 0.7 / 1.3. */
 static void fill_calib(sslrl_value_calibration *c)
 {
-    memset(c, 0, sizeof *c);
-    c->n = 5;
-    c->episodes = 1500;
-    c->first_seed = 975000000ull;
     const double t[] = {0, 0, 0, 2, 2}, v[] = {0.1, 0.3, 0.6, 0.2, 0.5},
                  cost[] = {0.2, 0.5, 1.1, 0.7, 1.3}, goal[] = {0.9, 0.6, 0.1, 0.5, 0.2},
                  steps[] = {20, 45, 80, 10, 30};
-    for (int k = 0; k < c->n; k++) {
-        c->time[k] = t[k];
-        c->value[k] = v[k];
-        c->cost[k] = cost[k];
-        c->goal[k] = goal[k];
-        c->steps[k] = steps[k];
-    }
+    sslrl_test_calibration(c, 5, 1500, t, v, cost, goal, steps);
+    c->first_seed = 975000000ull;
 }
 
 /* Saved and loaded bit for bit; read within the group of the skill's time

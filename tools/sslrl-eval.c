@@ -153,27 +153,25 @@ typedef struct policy {
 /* Returns 0, or the exit code after saying why. */
 static int set_up(options *o, policy *pl)
 {
-    sslrl_weights_meta *meta_p = &pl->meta, meta;
-    memset(&meta, 0, sizeof meta);
+    sslrl_weights_meta *meta = &pl->meta; /* zero: main() cleared pl */
     if (!o->scripted) {
         char err[512];
-        if (sslrl_skill_load(o->path, (int)o->exp_id, &pl->k, &meta, err, sizeof err) != SSLRL_OK) {
+        if (sslrl_skill_load(o->path, (int)o->exp_id, &pl->k, meta, err, sizeof err) != SSLRL_OK) {
             fprintf(stderr, "sslrl-eval: %s\n", err);
             return 1;
         }
-        o->exp_id = meta.experiment;
+        o->exp_id = meta->experiment;
         if (o->gamma == 0)
-            o->gamma = meta.train.gamma;
-        *meta_p = meta;
+            o->gamma = meta->train.gamma;
     } else {
         sslrl_robot_model model;
         if (sslrl_robot_model_parse(o->robot_name, &model) != SSLRL_OK) {
             fprintf(stderr, "--robot: unknown robot model '%s' (paper, ssl)\n", o->robot_name);
             return 2;
         }
-        sslrl_world_params_init(&meta.world, SSLRL_FIELD_PAPER, model);
+        sslrl_world_params_init(&meta->world, SSLRL_FIELD_PAPER, model);
     }
-    pl->p = meta.world;
+    pl->p = meta->world;
     if (o->field_name) {
         sslrl_field_preset preset;
         if (sslrl_field_preset_parse(o->field_name, &preset) != SSLRL_OK) {
@@ -192,7 +190,7 @@ static int set_up(options *o, policy *pl)
     int rc = SSLRL_OK;
     if (o->scripted) {
         rc = sslrl_world_create(&pl->p, &pl->w);
-    } else if (o->field_name || o->gamma != meta.train.gamma) {
+    } else if (o->field_name || o->gamma != meta->train.gamma) {
         /* another world: the file's calibration does not describe it */
         sslrl_skill *file_skill = pl->k;
         rc = sslrl_skill_create(&pl->e, &pl->p, sslrl_skill_mlp(file_skill), o->gamma, &pl->k);
