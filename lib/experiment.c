@@ -48,6 +48,14 @@ int sslrl_experiment_for_world(int id, const sslrl_world_params *p, sslrl_experi
     return SSLRL_OK;
 }
 
+int sslrl_experiment_set_lead(sslrl_experiment *e, double speed)
+{
+    if (!e || !(speed == 0 || (e->moving_ball && speed >= SSLRL_LEAD_SPEED_MIN && speed <= SSLRL_LEAD_SPEED_MAX)))
+        return SSLRL_EINVAL;
+    e->lead_speed = speed;
+    return SSLRL_OK;
+}
+
 int sslrl_experiment_is_kick(const sslrl_experiment *e, int a)
 {
     return e && a >= e->n_actions - SSLRL_N_OMEGAS && a < e->n_actions;
@@ -287,11 +295,47 @@ void sslrl_experiment_state_vars(const sslrl_experiment *e, const sslrl_world_pa
     state_vars(e, s, aim, place_of(s, aim, &place), heading_of(s, aim, &heading), x);
 }
 
+/* How far a ball rolling at speed sp has gone after time t. */
+static double rolled(const sslrl_world_params *p, double sp, double t)
+{
+    if (p->ball_decel <= 0)
+        return sp * t;
+    const double stop = sp / p->ball_decel;
+    if (t > stop)
+        t = stop;
+    return sp * t - 0.5 * p->ball_decel * t * t;
+}
+
+/* *led = *s with the ball where the robot, at e->lead_speed, meets it
+ * (sslrl_experiment_features); returns led, or s itself when the ball is
+ * still. */
+static const sslrl_state *lead_ball(const sslrl_experiment *e, const sslrl_world_params *p,
+                                    const sslrl_state *s, sslrl_state *led)
+{
+    const double vx = s->ball[2], vy = s->ball[3], sp = sqrt(vx * vx + vy * vy);
+    if (!(sp > 0))
+        return s;
+    const double ux = vx / sp, uy = vy / sp, front = sslrl_world_front_distance(p);
+    double d = 0;
+    for (int i = 0; i < 5; i++) {
+        const double dx = s->ball[0] + ux * d - s->robot[0], dy = s->ball[1] + uy * d - s->robot[1];
+        const double gap = sqrt(dx * dx + dy * dy) - front;
+        d = rolled(p, sp, (gap > 0 ? gap : 0) / e->lead_speed);
+    }
+    *led = *s;
+    led->ball[0] += ux * d;
+    led->ball[1] += uy * d;
+    return led;
+}
+
 /* The features from the aim, the place and the heading memo entries. */
 static void features(const sslrl_experiment *e, const sslrl_world_params *p, const sslrl_state *s,
                      sslrl__aims *aims, sslrl__memo *place_memo, sslrl__features_cache *cache,
                      double *x)
 {
+    sslrl_state led;
+    if (e->moving_ball && e->lead_speed > 0)
+        s = lead_ball(e, p, s, &led);
     const sslrl__aim *aim = aim_of(e, p, s, aims);
     const double *place = place_of(s, aim, place_memo);
     sslrl__memo one = {0};

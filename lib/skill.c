@@ -612,7 +612,7 @@ int sslrl_skill_load(const char *path, int expect_experiment, sslrl_skill **out,
         return rc;
     sslrl_experiment e;
     sslrl_skill *k = NULL;
-    if (sslrl_experiment_for_world(md.experiment, &md.world, &e) != SSLRL_OK) {
+    if (sslrl_weights_experiment(&md, &e) != SSLRL_OK) {
         sslrl__say(err, errlen, "%s: experiment %d is not one of 1..6", path, md.experiment);
         rc = SSLRL_EFORMAT;
     } else if (sslrl_world_params_check(&md.world) != SSLRL_OK) {

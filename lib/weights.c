@@ -330,6 +330,8 @@ static int feature_count(int experiment, const sslrl_world_params *w)
 #define CALIB_HEAD_BYTES 16 /* u32 knots, i32 episodes, u64 first seed */
 #define CALIB_KNOT_BYTES 40 /* time, value, cost, goal, steps */
 #define FIRST_CALIB_VERSION 4
+#define FIRST_LEAD_VERSION 5
+#define LEAD_BYTES 8 /* f64 lead speed */
 
 int sslrl_value_calibration_check(const sslrl_value_calibration *c, char *why, size_t n)
 {
@@ -489,10 +491,13 @@ int sslrl_weights_save(const char *path, const sslrl_mlp *m, const sslrl_weights
         meta_problem(&meta->train, why, sizeof why) ||
         sslrl_value_calibration_check(&meta->calib, NULL, 0) != SSLRL_OK)
         return SSLRL_EINVAL;
+    sslrl_experiment e;
+    if (sslrl_weights_experiment(meta, &e) != SSLRL_OK)
+        return SSLRL_EINVAL;
 
     const size_t np = sslrl_mlp_n_params(m);
     const size_t total = FIXED_BYTES + 4 * (size_t)n_layers + 16 * (size_t)n_in + 8 * np +
-                         CALIB_HEAD_BYTES + CALIB_KNOT_BYTES * (size_t)meta->calib.n + 4;
+                         CALIB_HEAD_BYTES + CALIB_KNOT_BYTES * (size_t)meta->calib.n + LEAD_BYTES + 4;
     double *off = malloc((size_t)n_in * sizeof *off), *sc = malloc((size_t)n_in * sizeof *sc);
     uint8_t *buf = malloc(total);
     char *tmp = malloc(strlen(path) + sizeof ".tmpXXXXXX");
@@ -519,6 +524,7 @@ int sslrl_weights_save(const char *path, const sslrl_mlp *m, const sslrl_weights
     for (size_t i = 0; i < np; i++)
         put_f64(&p, prm[i]);
     put_calib(&p, &meta->calib);
+    put_f64(&p, meta->lead_speed);
     put_u32(&p, crc32_ieee(buf, (size_t)(p - buf)));
 
     strcpy(tmp, path);
@@ -604,7 +610,7 @@ static int read_file(const char *path, uint8_t **buf, size_t *len, char *err, si
 
 /* Checks the structure and the checksum of a whole file; fills the shape. */
 static int check_layout(const char *path, const uint8_t *buf, size_t len, int *n_layers,
-                        int *sizes, size_t *n_params, int *has_calib, char *err, size_t errlen)
+                        int *sizes, size_t *n_params, uint32_t *version_out, char *err, size_t errlen)
 {
     if (len < MAGIC_LEN) {
         if (len == 0) {
@@ -627,8 +633,8 @@ static int check_layout(const char *path, const uint8_t *buf, size_t len, int *n
         return SSLRL_ETRUNCATED;
     }
     uint32_t version = peek_u32(buf, OFF_VERSION);
-    if (version != SSLRL_WEIGHTS_VERSION && version != FIRST_CALIB_VERSION - 1) {
-        sslrl__say(err, errlen, "%s: format version %u, this build reads versions %d and %d%s", path,
+    if (version < FIRST_CALIB_VERSION - 1 || version > SSLRL_WEIGHTS_VERSION) {
+        sslrl__say(err, errlen, "%s: format version %u, this build reads versions %d to %d%s", path,
                 version, FIRST_CALIB_VERSION - 1, SSLRL_WEIGHTS_VERSION,
                 version == 2 ? " (tools/weights-upgrade rewrites version 2)" : "");
         return SSLRL_EVERSION;
@@ -660,8 +666,7 @@ static int check_layout(const char *path, const uint8_t *buf, size_t len, int *n
             np += (size_t)sizes[l] * ((size_t)sizes[l - 1] + 1);
     }
     size_t want = FIXED_BYTES + 4 * (size_t)nl + 16 * (size_t)sizes[0] + 8 * np + 4;
-    *has_calib = version >= FIRST_CALIB_VERSION;
-    if (*has_calib) {
+    if (version >= FIRST_CALIB_VERSION) {
         if (len < want) { /* the knot count lies where a version 3 file has its checksum */
             sslrl__say(err, errlen, "%s: truncated: %zu bytes, ends before the calibration", path,
                        len);
@@ -675,6 +680,8 @@ static int check_layout(const char *path, const uint8_t *buf, size_t len, int *n
         }
         want += CALIB_HEAD_BYTES + CALIB_KNOT_BYTES * (size_t)knots;
     }
+    if (version >= FIRST_LEAD_VERSION)
+        want += LEAD_BYTES;
     if (len < want) {
         sslrl__say(err, errlen, "%s: truncated: %zu bytes, the header implies %zu", path, len, want);
         return SSLRL_ETRUNCATED;
@@ -692,6 +699,7 @@ static int check_layout(const char *path, const uint8_t *buf, size_t len, int *n
     }
     *n_layers = (int)nl;
     *n_params = np;
+    *version_out = version;
     return SSLRL_OK;
 }
 
@@ -700,8 +708,8 @@ static int parse(const char *path, const uint8_t *buf, size_t len, int expect, i
 {
     int n_layers, sizes[SSLRL_MLP_MAX_LAYERS];
     size_t np;
-    int has_calib;
-    int rc = check_layout(path, buf, len, &n_layers, sizes, &np, &has_calib, err, errlen);
+    uint32_t version;
+    int rc = check_layout(path, buf, len, &n_layers, sizes, &np, &version, err, errlen);
     if (rc != SSLRL_OK)
         return rc;
 
@@ -775,10 +783,20 @@ static int parse(const char *path, const uint8_t *buf, size_t len, int expect, i
             return SSLRL_EFORMAT;
         }
     }
-    if (has_calib) {
+    if (version >= FIRST_CALIB_VERSION) {
         get_calib(&p, &mt.calib);
         if (sslrl_value_calibration_check(&mt.calib, why, sizeof why) != SSLRL_OK) {
             sslrl__say(err, errlen, "%s: calibration: %s", path, why);
+            sslrl_mlp_destroy(m);
+            return SSLRL_EFORMAT;
+        }
+    }
+    if (version >= FIRST_LEAD_VERSION) {
+        mt.lead_speed = get_f64(&p);
+        sslrl_experiment e;
+        if (sslrl_weights_experiment(&mt, &e) != SSLRL_OK) {
+            sslrl__say(err, errlen, "%s: lead speed %g m/s: want 0, or %g-%g m/s for a moving ball", path,
+                       mt.lead_speed, SSLRL_LEAD_SPEED_MIN, SSLRL_LEAD_SPEED_MAX);
             sslrl_mlp_destroy(m);
             return SSLRL_EFORMAT;
         }
@@ -788,6 +806,13 @@ static int parse(const char *path, const uint8_t *buf, size_t len, int expect, i
     if (meta)
         *meta = mt;
     return SSLRL_OK;
+}
+
+int sslrl_weights_experiment(const sslrl_weights_meta *meta, sslrl_experiment *out)
+{
+    if (!meta || !out || sslrl_experiment_for_world(meta->experiment, &meta->world, out) != SSLRL_OK)
+        return SSLRL_EINVAL;
+    return sslrl_experiment_set_lead(out, meta->lead_speed);
 }
 
 int sslrl_weights_parse(const void *buf, size_t len, const char *name, int expect_experiment,

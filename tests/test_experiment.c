@@ -155,6 +155,69 @@ static void test_features_hand_computed(void **st)
     assert_true(in[5] == x[3] && in[6] == x[4] && in[7] == x[5] && in[8] == x[6]);
 }
 
+/* A lead speed: the moving ball's inputs are those of the same state with
+ * the ball where the robot, at that speed, meets it on its rolling path
+ * (five fixed-point steps from time 0, replayed here); a ball at rest and a
+ * lead of 0 change nothing; a slow lead puts the ball at its rest point;
+ * the setter refuses what a file must not carry. */
+static void test_features_lead(void **st)
+{
+    (void)st;
+    sslrl_experiment e, plain;
+    sslrl_experiment_get(2, &e);
+    plain = e;
+    sslrl_state s = st0();
+    s.ball[0] = 1.0;
+    s.ball[1] = 0.5;
+    s.ball[2] = 0.6;
+    s.ball[3] = -0.8; /* 1 m/s */
+    s.robot[0] = -0.5;
+    s.robot[2] = 0.3;
+    const double front = sslrl_world_front_distance(&P), a = P.ball_decel;
+    for (int k = 0; k < 3; k++) {
+        const double u = k == 0 ? 1.0 : k == 1 ? 2.5 : SSLRL_LEAD_SPEED_MIN;
+        assert_int_equal(sslrl_experiment_set_lead(&e, u), SSLRL_OK);
+        double d = 0;
+        for (int i = 0; i < 5; i++) {
+            double dx = s.ball[0] + 0.6 * d - s.robot[0], dy = s.ball[1] - 0.8 * d - s.robot[1];
+            double t = (sqrt(dx * dx + dy * dy) - front) / u;
+            if (t > 1.0 / a)
+                t = 1.0 / a;
+            d = t - 0.5 * a * t * t;
+        }
+        if (k == 2) /* far slower than the ball: it has stopped when the robot gets there */
+            assert_true(fabs(d - 1.0 / (2 * a)) < 1e-12);
+        sslrl_state moved = s;
+        moved.ball[0] += 0.6 * d;
+        moved.ball[1] -= 0.8 * d;
+        double led[9], want[9];
+        sslrl_experiment_features(&e, &P, &s, led);
+        sslrl_experiment_features(&plain, &P, &moved, want);
+        for (int i = 0; i < 9; i++)
+            assert_true(fabs(led[i] - want[i]) < 1e-12);
+        sslrl_experiment_features(&plain, &P, &s, want);
+        assert_true(fabs(led[4] - want[4]) > 0.05); /* D changed */
+    }
+    double at_rest[9], want[9];
+    s.ball[2] = s.ball[3] = 0;
+    sslrl_experiment_features(&e, &P, &s, at_rest);
+    sslrl_experiment_features(&plain, &P, &s, want);
+    assert_memory_equal(at_rest, want, sizeof want);
+    /* the setter: 0 or [min, max] m/s, moving-ball experiments only */
+    assert_int_equal(sslrl_experiment_set_lead(&e, 0), SSLRL_OK);
+    assert_true(e.lead_speed == 0);
+    const double bad[] = {-1, 0.01, SSLRL_LEAD_SPEED_MAX * 1.01, NAN, INFINITY};
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        assert_int_equal(sslrl_experiment_set_lead(&e, bad[i]), SSLRL_EINVAL);
+        assert_true(e.lead_speed == 0);
+    }
+    assert_int_equal(sslrl_experiment_set_lead(NULL, 1), SSLRL_EINVAL);
+    sslrl_experiment still;
+    sslrl_experiment_get(3, &still);
+    assert_int_equal(sslrl_experiment_set_lead(&still, 1), SSLRL_EINVAL);
+    assert_int_equal(sslrl_experiment_set_lead(&still, 0), SSLRL_OK);
+}
+
 static void test_target_rule(void **st)
 {
     (void)st;
@@ -349,6 +412,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_action_counts_and_values),
         cmocka_unit_test(test_features_hand_computed),
+        cmocka_unit_test(test_features_lead),
         cmocka_unit_test(test_target_rule),
         cmocka_unit_test(test_starts),
         cmocka_unit_test(test_degenerate_fields),

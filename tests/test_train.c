@@ -100,6 +100,30 @@ static void test_same_seed_same_file(void **st)
                          dir, dir), 0);
 }
 
+/* Policy iteration (--mc): its greedy episodes are spread over the threads
+ * and read back in episode order, so the thread count changes nothing;
+ * --select plays its validation episodes over the threads too. --lead is
+ * recorded in the file (the 8 bytes before the checksum: 1.0). */
+static void test_mc_same_file(void **st)
+{
+    (void)st;
+    const char *mc = "-e 2 --gamma 1 --mc 4 --branches 1 --lambda 0.5 --replay 400 --epochs 5 --tests 0 "
+                     "--select 4 --select-every 1 --lead 1 -q -n 2";
+    assert_int_equal(run("%s/sslrl-train %s --seed 5 -o %s/m2.sslrlw 2>/dev/null", bin, mc, dir), 0);
+    assert_int_equal(run("%s/sslrl-train %s --seed 5 --threads 1 -o %s/m1.sslrlw 2>/dev/null", bin, mc, dir), 0);
+    assert_int_equal(run("%s/sslrl-train %s --seed 6 -o %s/m3.sslrlw 2>/dev/null", bin, mc, dir), 0);
+    assert_int_equal(run("cmp -s %s/m1.sslrlw %s/m2.sslrlw", dir, dir), 0);
+    assert_int_not_equal(run("cmp -s %s/m1.sslrlw %s/m3.sslrlw", dir, dir), 0);
+    assert_int_equal(run("test \"$(tail -c 12 %s/m1.sslrlw | head -c 8 | od -An -tx1 | tr -d ' \\n')\" = "
+                         "000000000000f03f", dir), 0);
+    /* trained in the world another file records: the same world bytes */
+    assert_int_equal(run("%s/sslrl-train -e 2 -n 1 --epochs 0 --tests 0 -q --field divb --robot ssl -o %s/w.sslrlw "
+                         "2>/dev/null", bin, dir), 0);
+    assert_int_equal(run("%s/sslrl-train -e 1 -n 1 --epochs 0 --tests 0 -q --world %s/w.sslrlw -o %s/w1.sslrlw "
+                         "2>/dev/null", bin, dir, dir), 0);
+    assert_int_equal(run("cmp -s -n 360 -i 16 %s/w.sslrlw %s/w1.sslrlw", dir, dir), 0);
+}
+
 static void test_bad_arguments_and_files(void **st)
 {
     (void)st;
@@ -107,6 +131,12 @@ static void test_bad_arguments_and_files(void **st)
     assert_int_equal(run("%s/sslrl-train -e 7 2>/dev/null", bin), 2);           /* no such experiment */
     assert_int_equal(run("%s/sslrl-train -e 1 --gamma 2 2>/dev/null", bin), 2); /* out of range */
     assert_int_equal(run("%s/sslrl-train -e 1 --hidden 3,x 2>/dev/null", bin), 2);
+    assert_int_equal(run("%s/sslrl-train -e 1 --mc 2 --guide 0.5 2>/dev/null", bin), 2);
+    assert_int_equal(run("%s/sslrl-train -e 1 --lambda 1.5 2>/dev/null", bin), 2);
+    assert_int_equal(run("%s/sslrl-train -e 1 -n 1 --lead 1 -q -o %s/x.sslrlw 2>%s/err.txt", bin, dir, dir), 1);
+    assert_int_equal(run("grep -q 'moving-ball' %s/err.txt", dir), 0);
+    assert_int_equal(run("%s/sslrl-train -e 1 -n 1 -q --world %s/none.sslrlw 2>%s/err.txt", bin, dir, dir), 1);
+    assert_int_equal(run("grep -q 'none.sslrlw' %s/err.txt", dir), 0);
     assert_int_equal(run("%s/sslrl-train -e 1 -n 1 --epochs 1 -q -o /nonexistent/dir/x.sslrlw 2>/dev/null", bin), 1);
     assert_int_equal(run("%s/sslrl-eval 2>/dev/null", bin), 2);
     assert_int_equal(run("%s/sslrl-eval --scripted -e 1 --calibration-csv %s/c.csv 2>/dev/null", bin, dir), 2);
@@ -127,6 +157,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_training_learns),
         cmocka_unit_test(test_same_seed_same_file),
+        cmocka_unit_test(test_mc_same_file),
         cmocka_unit_test(test_bad_arguments_and_files),
     };
     return cmocka_run_group_tests(tests, setup, teardown);

@@ -22,6 +22,7 @@
 #include "sslrl/experiment.h"
 #include "sslrl/mlp.h"
 #include "sslrl/rng.h"
+#include "sslrl/skill.h"
 #include "sslrl/weights.h"
 #include "support_weights.h" /* CRC-32 bit by bit, independent of the library's table */
 
@@ -202,6 +203,7 @@ static void assert_meta_equal(const sslrl_weights_meta *a, const sslrl_weights_m
     assert_true(same_bits(wa->wheel_half_chord, wb->wheel_half_chord));
     assert_true(same_bits(wa->wheel_thickness, wb->wheel_thickness));
     assert_true(same_bits(wa->wheel_friction, wb->wheel_friction));
+    assert_true(same_bits(a->lead_speed, b->lead_speed));
     const sslrl_train_meta *ta = &a->train, *tb = &b->train;
     assert_true(ta->seed == tb->seed);
     assert_int_equal(ta->episodes, tb->episodes);
@@ -354,8 +356,8 @@ static uint8_t *saved_file(const char *path, size_t *len)
     assert_int_equal(np, 8 * ((size_t)nf(3) + 1) + 6 * 9 + 7);
     sslrl_mlp_destroy(m);
     uint8_t *b = read_all(path, len);
-    /* 472 header + 4 sizes + offsets + scales + params + empty calibration + CRC */
-    assert_int_equal(*len, off_params() + 8 * np + 16 + 4);
+    /* 472 header + 4 sizes + offsets + scales + params + empty calibration + lead + CRC */
+    assert_int_equal(*len, off_params() + 8 * np + 16 + 8 + 4);
     return b;
 }
 
@@ -463,8 +465,8 @@ static void test_layout(void **state)
     size_t len;
     uint8_t *b = saved_file(f->path, &len);
     assert_memory_equal(b, "SSLRLWTS", 8);
-    const uint8_t v4[4] = {4, 0, 0, 0}, e3[4] = {3, 0, 0, 0}, l4[4] = {4, 0, 0, 0};
-    assert_memory_equal(b + OFF_VERSION, v4, 4);
+    const uint8_t v5[4] = {5, 0, 0, 0}, e3[4] = {3, 0, 0, 0}, l4[4] = {4, 0, 0, 0};
+    assert_memory_equal(b + OFF_VERSION, v5, 4);
     assert_memory_equal(b + OFF_EXPERIMENT, e3, 4);
     assert_memory_equal(b + OFF_LAYERS, l4, 4);
     const uint8_t rect[4] = {1, 0, 0, 0}, s8[4] = {8, 0, 0, 0};
@@ -525,10 +527,11 @@ static void test_layout(void **state)
     const double *prm = sslrl_mlp_params_const(net);
     for (size_t i = 0; i < sslrl_mlp_n_params(net); i++)
         assert_true(same_bits(get_f64_at(b, off_params() + 8 * i), prm[i]));
-    /* then an empty calibration: no knots, 0 episodes, seed 0 */
+    /* then an empty calibration (no knots, 0 episodes, seed 0) and a lead
+     * speed of 0 */
     const size_t cal = off_params() + 8 * sslrl_mlp_n_params(net);
-    assert_int_equal(len, cal + 16 + 4);
-    for (size_t i = 0; i < 16; i++)
+    assert_int_equal(len, cal + 16 + 8 + 4);
+    for (size_t i = 0; i < 16 + 8; i++)
         assert_int_equal(b[cal + i], 0);
     sslrl_mlp_destroy(net);
     uint32_t crc = sslrl_test_crc32(b, len - 4);
@@ -678,22 +681,23 @@ static void test_version(void **state)
     fixture *f = *state;
     size_t len;
     uint8_t *b = saved_file(f->path, &len);
-    /* 1: before the robot model; 2: before the SSL body; 5: after this build */
-    const uint32_t versions[] = {1, 2, 5, 0, 0xFFFFFFFFu};
+    /* 1: before the robot model; 2: before the SSL body; 6: after this build */
+    const uint32_t versions[] = {1, 2, 6, 0, 0xFFFFFFFFu};
     for (size_t i = 0; i < 5; i++) {
         put_u32_at(b, OFF_VERSION, versions[i]);
         sslrl_test_fix_crc(b, len); /* only the version is wrong */
         write_all(f->path, b, len);
         expect_load(f->path, 3, SSLRL_EVERSION, "version");
     }
-    /* a version-5 file is refused by its version even if it is shorter */
+    /* a version-6 file is refused by its version even if it is shorter */
     write_all(f->path, b, 40);
     expect_load(f->path, 3, SSLRL_EVERSION, "version");
     free(b);
 }
 
-/* A version-3 file (no calibration: the 16 bytes of its empty head gone)
- * still loads, with the same net and record and no calibration; the same
+/* A version-4 file (no lead: its 8 bytes gone) and a version-3 file (no
+ * calibration either: the 16 bytes of its empty head gone too) still load,
+ * with the same net and record, no lead and no calibration; the version-3
  * bytes called version 4 are refused: their checksum is read as the knot
  * count. */
 static void test_version_3_loads(void **state)
@@ -704,6 +708,18 @@ static void test_version_3_loads(void **state)
     sslrl_mlp *m4 = NULL, *m3 = NULL;
     sslrl_weights_meta meta4, meta3;
     assert_int_equal(sslrl_weights_load(f->path, 3, 1, &m4, &meta4, NULL, 0), SSLRL_OK);
+    const size_t len4 = len - 8;
+    put_u32_at(b, OFF_VERSION, 4);
+    memmove(b + len4 - 4, b + len - 4, 4);
+    sslrl_test_fix_crc(b, len4);
+    write_all(f->path, b, len4);
+    memset(&meta3, 0x5A, sizeof meta3);
+    assert_int_equal(sslrl_weights_load(f->path, 3, 1, &m3, &meta3, NULL, 0), SSLRL_OK);
+    assert_true(meta3.lead_speed == 0);
+    assert_meta_equal(&meta4, &meta3);
+    sslrl_mlp_destroy(m3);
+    m3 = NULL;
+    len = len4;
     const size_t len3 = len - 16;
     put_u32_at(b, OFF_VERSION, 3);
     memmove(b + len3 - 4, b + len - 4, 4);
@@ -752,7 +768,7 @@ static void test_calibration_round_trip(void **state)
     size_t len;
     uint8_t *b = read_all(f->path, &len);
     const size_t cal = off_params() + 8 * sslrl_mlp_n_params(m);
-    assert_int_equal(len, cal + 16 + 5 * 40 + 4);
+    assert_int_equal(len, cal + 16 + 5 * 40 + 8 + 4);
     assert_int_equal(get_u32_at(b, cal), 5);
     assert_int_equal(get_u32_at(b, cal + 4), 1500);
     assert_true(same_bits(get_f64_at(b, cal + 16 + 40 + 16), meta.calib.cost[1]));
@@ -1114,14 +1130,61 @@ static void test_load_invalid(void **state)
     assert_null(m);
 }
 
+/* ---- the lead speed ---------------------------------------------------------------- */
+
+/* A moving-ball file carries its lead speed in the 8 bytes before the
+ * checksum; it round-trips, reaches the loaded skill's experiment, and is
+ * refused out of range or for a stationary ball, in a file and in a save. */
+static void test_lead_speed(void **state)
+{
+    fixture *f = *state;
+    sslrl_weights_meta meta, got;
+    fill_meta(&meta, 2);
+    meta.train.gamma = 1;
+    meta.lead_speed = 1.25;
+    const int sizes[] = {nf(2), 8, 1};
+    sslrl_mlp *m = make_net(3, sizes, 3), *back = NULL;
+    assert_int_equal(sslrl_weights_save(f->path, m, &meta), SSLRL_OK);
+    size_t len;
+    uint8_t *b = read_all(f->path, &len);
+    assert_true(same_bits(get_f64_at(b, len - 12), 1.25));
+    assert_int_equal(sslrl_weights_load(f->path, 2, 1, &back, &got, NULL, 0), SSLRL_OK);
+    assert_meta_equal(&meta, &got);
+    sslrl_mlp_destroy(back);
+    sslrl_experiment e;
+    assert_int_equal(sslrl_weights_experiment(&got, &e), SSLRL_OK);
+    assert_true(e.lead_speed == 1.25 && e.moving_ball);
+    sslrl_skill *k = NULL;
+    assert_int_equal(sslrl_skill_load(f->path, 2, &k, NULL, NULL, 0), SSLRL_OK);
+    assert_true(sslrl_skill_experiment(k)->lead_speed == 1.25);
+    sslrl_skill_destroy(k);
+    const double bad[] = {-1, 0.01, 11, NAN, INFINITY};
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        put_f64_at(b, len - 12, bad[i]);
+        sslrl_test_fix_crc(b, len);
+        write_all(f->path, b, len);
+        expect_load(f->path, 2, SSLRL_EFORMAT, "lead speed");
+        meta.lead_speed = bad[i];
+        assert_int_equal(sslrl_weights_save(f->path, m, &meta), SSLRL_EINVAL);
+    }
+    /* a stationary ball has nothing to lead */
+    meta.lead_speed = 1.0;
+    meta.experiment = 1;
+    assert_int_equal(sslrl_weights_save(f->path, m, &meta), SSLRL_EINVAL);
+    free(b);
+    sslrl_mlp_destroy(m);
+}
+
 /* ---- the file tools -------------------------------------------------------------- */
 
-/* tools/weights-upgrade turns a version-2 file (the version-4 bytes
- * without the SSL body and the calibration) and a version-3 file (without
- * the calibration) back into exactly the version-4 file that carries the
- * closed body and no calibration; tools/weights-set changes one recorded
- * parameter and nothing else (a calibration aside, which it drops), and
- * refuses a name it does not know. */
+/* tools/weights-upgrade turns a version-2 file (the version-5 bytes
+ * without the SSL body, the calibration and the lead speed), a version-3
+ * file (without the calibration and the lead) and a version-4 file
+ * (without the lead) back into exactly the version-5 file that carries the
+ * closed body, no calibration and no lead; tools/weights-set changes one
+ * recorded parameter and nothing else (a calibration aside, which it
+ * drops), sets a moving-ball file's lead speed, and refuses a name it does
+ * not know and a lead in a file too old to hold one. */
 static void test_file_tools(void **state)
 {
     fixture *f = *state;
@@ -1135,16 +1198,17 @@ static void test_file_tools(void **state)
     sslrl_mlp *m = make_net(4, sizes, 7);
     assert_int_equal(sslrl_weights_save(f->path, m, &meta), SSLRL_OK);
     size_t len;
-    uint8_t *v4 = read_all(f->path, &len);
+    uint8_t *v5 = read_all(f->path, &len);
     uint8_t *old = malloc(len);
     assert_non_null(old);
     char cmd[512];
     snprintf(cmd, sizeof cmd, "tools/weights-upgrade %s > /dev/null", f->path);
-    for (uint32_t version = 2; version <= 3; version++) {
-        /* version 3: the calibration's 16-byte head gone; 2: the body too */
-        const size_t body = version == 2 ? BODY_LEN : 0, n = len - 16 - body;
-        memcpy(old, v4, OFF_BODY);
-        memcpy(old + OFF_BODY, v4 + OFF_BODY + body, n - OFF_BODY);
+    for (uint32_t version = 2; version <= 4; version++) {
+        /* version 4: the lead's 8 bytes gone; 3: the calibration's 16-byte
+         * head too; 2: the body too */
+        const size_t body = version == 2 ? BODY_LEN : 0, n = len - 8 - (version < 4 ? 16 : 0) - body;
+        memcpy(old, v5, OFF_BODY);
+        memcpy(old + OFF_BODY, v5 + OFF_BODY + body, n - OFF_BODY);
         put_u32_at(old, OFF_VERSION, version);
         sslrl_test_fix_crc(old, n);
         write_all(f->path, old, n);
@@ -1152,7 +1216,7 @@ static void test_file_tools(void **state)
         size_t len2;
         uint8_t *up = read_all(f->path, &len2);
         assert_int_equal(len2, len);
-        assert_memory_equal(up, v4, len);
+        assert_memory_equal(up, v5, len);
         free(up);
     }
     size_t len2;
@@ -1202,7 +1266,35 @@ static void test_file_tools(void **state)
     free(after);
     free(b);
     free(old);
-    free(v4);
+    free(v5);
+    sslrl_mlp_destroy(m);
+
+    /* the lead speed of a moving-ball file, and none in a version-4 file */
+    fill_meta(&meta, 2);
+    meta.train.gamma = 1;
+    fill_calib(&meta.calib);
+    const int sizes2[] = {nf(2), 8, 1};
+    m = make_net(3, sizes2, 9);
+    assert_int_equal(sslrl_weights_save(f->path, m, &meta), SSLRL_OK);
+    snprintf(cmd, sizeof cmd, "tools/weights-set %s lead_speed=1.5 > /dev/null", f->path);
+    assert_int_equal(system(cmd), 0);
+    assert_int_equal(sslrl_weights_load(f->path, 2, 1, &back, &got, NULL, 0), SSLRL_OK);
+    assert_true(got.lead_speed == 1.5);
+    assert_int_equal(got.calib.n, 0);
+    got.lead_speed = 0;
+    memset(&got.calib, 0, sizeof got.calib);
+    memset(&meta.calib, 0, sizeof meta.calib);
+    assert_meta_equal(&meta, &got);
+    sslrl_mlp_destroy(back);
+    b = read_all(f->path, &len);
+    put_u32_at(b, OFF_VERSION, 4);
+    memmove(b + len - 12, b + len - 4, 4);
+    sslrl_test_fix_crc(b, len - 8);
+    write_all(f->path, b, len - 8);
+    snprintf(cmd, sizeof cmd, "tools/weights-set %s lead_speed=1 2> /dev/null", f->path);
+    rc = system(cmd);
+    assert_true(WIFEXITED(rc) && WEXITSTATUS(rc) == 2);
+    free(b);
     sslrl_mlp_destroy(m);
 }
 
@@ -1212,6 +1304,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_round_trip, setup, teardown),
         cmocka_unit_test_setup_teardown(test_ssl_round_trip, setup, teardown),
         cmocka_unit_test_setup_teardown(test_layout, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_lead_speed, setup, teardown),
         cmocka_unit_test_setup_teardown(test_save_atomic, setup, teardown),
         cmocka_unit_test_setup_teardown(test_save_invalid, setup, teardown),
         cmocka_unit_test_setup_teardown(test_truncated, setup, teardown),

@@ -40,7 +40,19 @@ static void usage(FILE *f)
             "      --sweeps K       after each episode, K times: recompute the targets of every\n"
             "                       stored state with the current net, then train (fitted\n"
             "                       value iteration over the replay; default 0, as the paper)\n"
-            "      --threads N      threads for the sweeps (default 2)\n"
+            "      --mc N           every round, N greedy episodes instead of the exploring one\n"
+            "                       (approximate policy iteration): half from training starts,\n"
+            "                       half from states drawn as --sample draws them; every state\n"
+            "                       on their paths joins the training set with the cost that\n"
+            "                       followed it, capped at 1 (in this deterministic world the\n"
+            "                       current policy's own value). The sweeps then refresh only\n"
+            "                       the --sample states (default 0)\n"
+            "      --lambda L       --mc targets as lambda-returns over the lookahead's values\n"
+            "                       along the path (1: the costs alone, 0: the lookahead's own\n"
+            "                       values; default 1)\n"
+            "      --branches B     --mc: from B states of each episode's path, one random\n"
+            "                       action and the greedy policy after it (default 0)\n"
+            "      --threads N      threads for the sweeps, --mc and --select (default 2)\n"
             "      --sample N       add N states drawn around the ball (a third anywhere 0.11-2 m\n"
             "                       away, a third within 0.4 m, a third behind it roughly aimed)\n"
             "                       to the training set for good; the sweeps keep their targets\n"
@@ -54,6 +66,10 @@ static void usage(FILE *f)
             "      --curve FILE     write the learning curve as CSV\n"
             "      --field NAME     paper | divb | diva (default paper)\n"
             "      --robot NAME     robot model: paper | ssl (default paper)\n"
+            "      --lead U         a moving ball's net inputs lead it at U m/s (the ball where\n"
+            "                       a robot at U meets it; default 0: where it is, as the paper)\n"
+            "      --world FILE     train in the world FILE records (every parameter of its\n"
+            "                       field and robot model) instead of --field's and --robot's\n"
             "  -o, --out FILE       weights file (default weights/expN.sslrlw)\n"
             "  -q, --quiet          no per-episode progress\n");
 }
@@ -195,48 +211,187 @@ static int train_episode(sslrl_skill *k, dataset *d, uint64_t seed, double eps, 
     return rc;
 }
 
-/* A sweep: the targets of every stored state recomputed by the lookahead
- * with the current net (fitted value iteration), split over threads. */
-typedef struct {
-    sslrl_skill *k;
-    dataset *d;
-    int from, to, rc;
-} sweep_job;
+/* ---- work over the workers -------------------------------------------------------- */
 
-static void *sweep_main(void *arg)
+/* Item i of a parallel loop, on worker w's skill. Returns an SSLRL code. */
+typedef int (*item_fn)(void *ctx, sslrl_skill *k, int w, long i);
+
+typedef struct {
+    item_fn fn;
+    void *ctx;
+    sslrl_skill *k;
+    int w;
+    long from, to;
+    int rc;
+} work_job;
+
+static void *work_main(void *arg)
 {
-    sweep_job *j = arg;
-    for (int i = j->from; i < j->to && j->rc == SSLRL_OK; i++) {
-        sslrl_decision dec;
-        j->rc = sslrl_skill_decide(j->k, &j->d->s[i], &dec);
-        j->d->t[i] = dec.value;
-    }
+    work_job *j = arg;
+    for (long i = j->from; i < j->to && j->rc == SSLRL_OK; i++)
+        j->rc = j->fn(j->ctx, j->k, j->w, i);
     sslrl_world_thread_cleanup();
     return NULL;
 }
 
-static int sweep(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, dataset *d)
+/* fn(ctx, worker, w, i) for i in [0, n), worker w taking the w-th
+ * contiguous share, each worker's net a copy of `net`. The result never
+ * depends on the number of workers when fn's results are read in worker
+ * order. Returns SSLRL_OK or the first error. */
+static int parallel_for(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, long n, item_fn fn,
+                        void *ctx)
 {
     pthread_t th[16];
-    sweep_job jobs[16];
+    work_job jobs[16];
     int started = 0;
     for (int w = 0; w < n_workers; w++) {
         sslrl_mlp_copy_params(sslrl_skill_mlp(workers[w]), net);
-        jobs[w] = (sweep_job){workers[w], d, (int)((long)d->n * w / n_workers),
-                              (int)((long)d->n * (w + 1) / n_workers), SSLRL_OK};
+        jobs[w] = (work_job){fn, ctx, workers[w], w, n * w / n_workers, n * (w + 1) / n_workers, SSLRL_OK};
     }
     for (int w = 1; w < n_workers; w++)
-        if (pthread_create(&th[w], NULL, sweep_main, &jobs[w]) == 0)
+        if (pthread_create(&th[w], NULL, work_main, &jobs[w]) == 0)
             started = w;
         else
             jobs[w].rc = SSLRL_ETHREAD;
-    sweep_main(&jobs[0]);
+    work_main(&jobs[0]);
     for (int w = 1; w <= started; w++)
         pthread_join(th[w], NULL);
     for (int w = 0; w < n_workers; w++)
         if (jobs[w].rc != SSLRL_OK)
             return jobs[w].rc;
     return SSLRL_OK;
+}
+
+/* A sweep: the targets of every stored state recomputed by the lookahead
+ * with the current net (fitted value iteration). */
+static int sweep_item(void *ctx, sslrl_skill *k, int w, long i)
+{
+    (void)w;
+    dataset *d = ctx;
+    sslrl_decision dec;
+    int rc = sslrl_skill_decide(k, &d->s[i], &dec);
+    d->t[i] = dec.value;
+    return rc;
+}
+
+static int sweep(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, dataset *d, long n)
+{
+    return parallel_for(workers, n_workers, net, n, sweep_item, d);
+}
+
+/* ---- Monte-Carlo targets (--mc) --------------------------------------------------- */
+
+/* States a worker's greedy episodes passed through, each with the cost that
+ * followed it. */
+typedef struct {
+    sslrl_state *s;
+    double *t;             /* the lookahead's value at the state, then its target */
+    long n, cap;
+} path_buf;
+
+typedef struct {
+    const sslrl_experiment *e;
+    const sslrl_world_params *p;
+    uint64_t seed;
+    long round, per_round;
+    double gamma, lambda;
+    int branches;
+    path_buf buf[16];
+} mc_round;
+
+static int path_push(path_buf *b, const sslrl_state *s, double v)
+{
+    if (b->n == b->cap) {
+        long cap = b->cap ? 2 * b->cap : 4096;
+        sslrl_state *S = realloc(b->s, sizeof(sslrl_state) * (size_t)cap);
+        if (S)
+            b->s = S;
+        double *T = S ? realloc(b->t, sizeof(double) * (size_t)cap) : NULL;
+        if (!T)
+            return SSLRL_ENOMEM;
+        b->t = T;
+        b->cap = cap;
+    }
+    b->s[b->n] = *s;
+    b->t[b->n++] = v;
+    return SSLRL_OK;
+}
+
+/* Plays the greedy policy from s to the end, every state into b with the
+ * cost that followed it: the value the lookahead's q of the action taken
+ * would have under an exact net (the terminal cost, plus a step's cost for
+ * every decision after the state's, discounted), or with lambda < 1 the
+ * lambda-return over the lookahead's values along the way. A target is at
+ * most 1, the sigmoid's range: a failure after many steps is a failure. */
+static int play_greedy(sslrl_skill *k, const mc_round *m, path_buf *b, sslrl_state s)
+{
+    const long first = b->n;
+    int rc = SSLRL_OK;
+    while (rc == SSLRL_OK && s.outcome == SSLRL_OUTCOME_NONE) {
+        sslrl_decision dec;
+        if ((rc = sslrl_skill_decide(k, &s, &dec)) == SSLRL_OK && (rc = path_push(b, &s, dec.value)) == SSLRL_OK)
+            rc = sslrl_skill_transition(k, &s, dec.action, &s);
+    }
+    if (rc != SSLRL_OK)
+        return rc;
+    const double step = sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
+    double g = sslrl_experiment_cost((sslrl_outcome)s.outcome); /* the return after state q */
+    for (long q = b->n - 1; q >= first; q--) {
+        g = (1.0 - m->lambda) * b->t[q] + m->lambda * g;
+        b->t[q] = g < 1.0 ? g : 1.0;
+        g = step + m->gamma * g;
+    }
+    return SSLRL_OK;
+}
+
+/* Episode i of the round: even ones from a training start, odd ones from a
+ * drawn state (sample_state's layers in turn), each from a seed of its
+ * own; played greedily to its end. Then m->branches times: a state of that
+ * path, one uniformly random action from it, and the greedy policy from
+ * there to the end, so that the set also holds the values of next states
+ * the lookahead compares but the policy does not take. */
+static int mc_item(void *ctx, sslrl_skill *k, int w, long i)
+{
+    mc_round *m = ctx;
+    path_buf *b = &m->buf[w];
+    const uint64_t j = (uint64_t)(m->round * m->per_round + i);
+    sslrl_rng r;
+    sslrl_rng_seed(&r, tool_train_seed(m->seed ^ 0x4D43534Dull, j));
+    sslrl_state s;
+    int rc = SSLRL_OK;
+    if (i % 2 == 0)
+        rc = sslrl_experiment_start(m->e, m->p, tool_train_seed(m->seed ^ 0x4D435354ull, j), &s);
+    else
+        sample_state(m->e, m->p, &r, i / 2, &s);
+    const long first = b->n;
+    if (rc == SSLRL_OK)
+        rc = play_greedy(k, m, b, s);
+    const long len = b->n - first;
+    for (int br = 0; br < m->branches && len > 0 && rc == SSLRL_OK; br++) {
+        sslrl_state from = b->s[first + (long)sslrl_rng_below(&r, (uint32_t)len)], next;
+        sslrl_decision dec;
+        int a = (int)sslrl_rng_below(&r, (uint32_t)m->e->n_actions);
+        if ((rc = sslrl_skill_decide(k, &from, &dec)) == SSLRL_OK &&
+            (rc = sslrl_skill_transition(k, &from, a, &next)) == SSLRL_OK)
+            rc = play_greedy(k, m, b, next);
+    }
+    return rc;
+}
+
+/* One round of --mc: n greedy episodes over the workers, their states and
+ * targets appended to d in episode order. Returns an SSLRL code; *states
+ * and *goals count what was played (goals of the training starts only). */
+static int mc_play(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, mc_round *m, dataset *d,
+                   long *states)
+{
+    for (int w = 0; w < n_workers; w++)
+        m->buf[w].n = 0;
+    int rc = parallel_for(workers, n_workers, net, m->per_round, mc_item, m);
+    *states = 0;
+    for (int w = 0; w < n_workers && rc == SSLRL_OK; w++)
+        for (long q = 0; q < m->buf[w].n && rc == SSLRL_OK; q++, ++*states)
+            rc = ds_push(d, &m->buf[w].s[q], m->buf[w].t[q]) == 0 ? SSLRL_OK : SSLRL_ENOMEM;
+    return rc;
 }
 
 /* Starts net from the net in file `path` (transfer from another
@@ -280,16 +435,30 @@ static int warm_start(sslrl_mlp *net, const char *path)
     return 0;
 }
 
-/* Goals of the greedy policy on the first n validation episodes. */
-static int validation_goals(sslrl_skill *k, long n)
+/* Goals of the greedy policy on the first n validation episodes, over the
+ * workers. */
+typedef struct {
+    int goals[16];
+} validation;
+
+static int validation_item(void *ctx, sslrl_skill *k, int w, long i)
 {
+    validation *v = ctx;
+    sslrl_state f;
+    int steps;
+    int rc = sslrl_skill_play(k, TOOL_VALIDATION_SEED_BASE + (uint64_t)i, 0, NULL, NULL, NULL, &f, &steps);
+    v->goals[w] += f.outcome == SSLRL_OUTCOME_GOAL;
+    return rc;
+}
+
+static int validation_goals(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, long n)
+{
+    validation v = {{0}};
+    if (parallel_for(workers, n_workers, net, n, validation_item, &v) != SSLRL_OK)
+        return -1;
     int goals = 0;
-    for (long i = 0; i < n; i++) {
-        sslrl_state f;
-        int steps;
-        sslrl_skill_play(k, TOOL_VALIDATION_SEED_BASE + (uint64_t)i, 0, NULL, NULL, NULL, &f, &steps);
-        goals += f.outcome == SSLRL_OUTCOME_GOAL;
-    }
+    for (int w = 0; w < n_workers; w++)
+        goals += v.goals[w];
     return goals;
 }
 
@@ -313,12 +482,12 @@ static int parse_hidden(const char *arg, int *sizes, int *n)
 /* ---- the command line ------------------------------------------------------------ */
 
 typedef struct options {
-    long exp_id, episodes, epochs, replay, tests, guide_episodes, sweeps, threads, n_sample;
+    long exp_id, episodes, epochs, replay, tests, guide_episodes, sweeps, threads, n_sample, mc, branches;
     long select_n, select_every;
     uint64_t seed;
-    double gamma, eps0, eps1, lr, init_value, guide0, l2;
+    double gamma, eps0, eps1, lr, init_value, guide0, l2, lambda, lead;
     int hidden[SSLRL_MLP_MAX_LAYERS], n_hidden;
-    const char *curve_path, *out_path, *init_path;
+    const char *curve_path, *out_path, *init_path, *world_path;
     sslrl_field_preset preset;
     sslrl_robot_model robot;
     int quiet;
@@ -328,7 +497,7 @@ typedef struct options {
 /* Returns 0 to train, 1 after --help, 2 on a usage error (said why). */
 static int parse_args(int argc, char **argv, options *o)
 {
-    enum { O_HIDDEN = 256, O_GAMMA, O_EPS, O_EPSMIN, O_LR, O_EPOCHS, O_REPLAY, O_TESTS, O_CURVE, O_FIELD, O_INIT, O_GUIDE, O_GUIDE_EPS, O_SWEEPS, O_THREADS, O_SAMPLE, O_L2, O_SELECT, O_SELECT_EVERY, O_INIT_FROM, O_ROBOT };
+    enum { O_HIDDEN = 256, O_GAMMA, O_EPS, O_EPSMIN, O_LR, O_EPOCHS, O_REPLAY, O_TESTS, O_CURVE, O_FIELD, O_INIT, O_GUIDE, O_GUIDE_EPS, O_SWEEPS, O_THREADS, O_SAMPLE, O_L2, O_SELECT, O_SELECT_EVERY, O_INIT_FROM, O_ROBOT, O_MC, O_LAMBDA, O_WORLD, O_BRANCHES, O_LEAD };
     static const struct option longopts[] = {
         {"experiment", required_argument, 0, 'e'}, {"episodes", required_argument, 0, 'n'},
         {"seed", required_argument, 0, 's'},       {"hidden", required_argument, 0, O_HIDDEN},
@@ -336,9 +505,9 @@ static int parse_args(int argc, char **argv, options *o)
         {"epsilon-min", required_argument, 0, O_EPSMIN}, {"lr", required_argument, 0, O_LR},
         {"epochs", required_argument, 0, O_EPOCHS}, {"replay", required_argument, 0, O_REPLAY},
         {"tests", required_argument, 0, O_TESTS},  {"curve", required_argument, 0, O_CURVE},
-        {"field", required_argument, 0, O_FIELD}, {"robot", required_argument, 0, O_ROBOT},  {"init-value", required_argument, 0, O_INIT},
+        {"field", required_argument, 0, O_FIELD}, {"robot", required_argument, 0, O_ROBOT}, {"world", required_argument, 0, O_WORLD}, {"lead", required_argument, 0, O_LEAD},  {"init-value", required_argument, 0, O_INIT},
         {"guide", required_argument, 0, O_GUIDE},  {"guide-episodes", required_argument, 0, O_GUIDE_EPS},
-        {"sweeps", required_argument, 0, O_SWEEPS}, {"threads", required_argument, 0, O_THREADS},
+        {"sweeps", required_argument, 0, O_SWEEPS}, {"mc", required_argument, 0, O_MC}, {"lambda", required_argument, 0, O_LAMBDA}, {"branches", required_argument, 0, O_BRANCHES}, {"threads", required_argument, 0, O_THREADS},
         {"sample", required_argument, 0, O_SAMPLE}, {"l2", required_argument, 0, O_L2},
         {"select", required_argument, 0, O_SELECT}, {"select-every", required_argument, 0, O_SELECT_EVERY},
         {"init", required_argument, 0, O_INIT_FROM},  {"out", required_argument, 0, 'o'},
@@ -356,6 +525,7 @@ static int parse_args(int argc, char **argv, options *o)
     o->init_value = 0.05;
     o->threads = 2;
     o->select_every = 3;
+    o->lambda = 1.0;
     o->n_hidden = 2;
     o->hidden[0] = o->hidden[1] = 32;
     const char *field_name = "paper", *robot_name = "paper";
@@ -382,9 +552,14 @@ static int parse_args(int argc, char **argv, options *o)
         case O_CURVE: o->curve_path = optarg; break;
         case O_FIELD: field_name = optarg; break;
         case O_ROBOT: robot_name = optarg; break;
+        case O_WORLD: o->world_path = optarg; break;
+        case O_LEAD: bad |= tool_double("--lead", optarg, 0.0, SSLRL_LEAD_SPEED_MAX, &o->lead); break;
         case O_GUIDE: bad |= tool_double("--guide", optarg, 0.0, 1.0, &o->guide0); break;
         case O_GUIDE_EPS: bad |= tool_int("--guide-episodes", optarg, 0, 1000000, &o->guide_episodes); break;
         case O_SWEEPS: bad |= tool_int("--sweeps", optarg, 0, 1000, &o->sweeps); break;
+        case O_MC: bad |= tool_int("--mc", optarg, 0, 100000, &o->mc); break;
+        case O_BRANCHES: bad |= tool_int("--branches", optarg, 0, 1000, &o->branches); break;
+        case O_LAMBDA: bad |= tool_double("--lambda", optarg, 0.0, 1.0, &o->lambda); break;
         case O_THREADS: bad |= tool_int("--threads", optarg, 1, 16, &o->threads); break;
         case O_INIT_FROM: o->init_path = optarg; break;
         case O_SELECT: bad |= tool_int("--select", optarg, 0, 100000, &o->select_n); break;
@@ -402,6 +577,10 @@ static int parse_args(int argc, char **argv, options *o)
         if (!bad && o->exp_id == 0)
             fprintf(stderr, "sslrl-train: --experiment is required\n");
         usage(stderr);
+        return 2;
+    }
+    if (o->mc > 0 && o->guide0 > 0) {
+        fprintf(stderr, "sslrl-train: --mc replaces the exploring episode: no --guide with it\n");
         return 2;
     }
     if (o->n_sample > 0 && o->sweeps == 0)
@@ -435,6 +614,7 @@ typedef struct trainer {
     int best_goals;
     long best_round;
     sslrl_skill *workers[16];
+    mc_round mc;           /* --mc: this round's greedy episodes */
     FILE *curve;
     sslrl_mlp_train_opts opts;
     sslrl_rng rng;
@@ -482,8 +662,25 @@ static int make_agent(trainer *t)
 static int setup(trainer *t)
 {
     const options *o = t->o;
-    sslrl_world_params_init(&t->p, o->preset, o->robot);
+    if (o->world_path) {
+        sslrl_weights_meta meta;
+        char err[512];
+        sslrl_mlp *m = NULL;
+        if (sslrl_weights_load(o->world_path, 0, 1, &m, &meta, err, sizeof err) != SSLRL_OK) {
+            fprintf(stderr, "sslrl-train: --world: %s\n", err);
+            return -1;
+        }
+        sslrl_mlp_destroy(m);
+        t->p = meta.world;
+    } else {
+        sslrl_world_params_init(&t->p, o->preset, o->robot);
+    }
     sslrl_experiment_for_world((int)o->exp_id, &t->p, &t->e);
+    if (sslrl_experiment_set_lead(&t->e, o->lead) != SSLRL_OK) {
+        fprintf(stderr, "sslrl-train: --lead %g: want 0, or %g-%g m/s for a moving-ball experiment\n", o->lead,
+                SSLRL_LEAD_SPEED_MIN, SSLRL_LEAD_SPEED_MAX);
+        return -1;
+    }
     if (make_agent(t) != 0)
         return -1;
     if (o->select_n > 0 && sslrl_mlp_clone(t->net, &t->best) != SSLRL_OK) {
@@ -491,7 +688,7 @@ static int setup(trainer *t)
         return -1;
     }
     t->best_goals = -1;
-    for (long w = 0; w < o->threads && o->sweeps > 0; w++) {
+    for (long w = 0; w < o->threads; w++) {
         int rc = sslrl_skill_create(&t->e, &t->p, t->net, o->gamma, &t->workers[w]);
         if (rc != SSLRL_OK) {
             fprintf(stderr, "sslrl-train: cannot set up: %s\n", sslrl_strerror(rc));
@@ -511,6 +708,8 @@ static int setup(trainer *t)
     t->opts.l2 = o->l2;
     sslrl_rng_seed(&t->rng, o->seed ^ 0x5EED5EEDull);
     t->ds = (dataset){.nf = t->e.n_features, .e = &t->e, .p = &t->p};
+    t->mc = (mc_round){.e = &t->e, .p = &t->p, .seed = o->seed, .per_round = o->mc, .gamma = o->gamma,
+                     .lambda = o->lambda, .branches = (int)o->branches};
     t->t0 = tool_now();
     if (!o->quiet)
         fprintf(stderr, "sslrl-train: experiment %ld, %ld episodes, seed %llu, %d actions\n", o->exp_id,
@@ -530,7 +729,7 @@ static int setup(trainer *t)
      * and undo the start before any sweep. (A new net keeps the 0 targets,
      * as the shipped from-scratch nets were trained.) */
     int rc;
-    if (o->init_path && o->n_sample > 0 && (rc = sweep(t->workers, (int)o->threads, t->net, &t->ds)) != SSLRL_OK) {
+    if (o->init_path && o->n_sample > 0 && (rc = sweep(t->workers, (int)o->threads, t->net, &t->ds, t->ds.n)) != SSLRL_OK) {
         fprintf(stderr, "sslrl-train: sweep failed: %s\n", sslrl_strerror(rc));
         return -1;
     }
@@ -544,7 +743,7 @@ static int fit(trainer *t, double *loss)
     *loss = 0;
     for (long sw = 0; sw <= o->sweeps && t->ds.n > 0 && o->epochs > 0; sw++) {
         int rc;
-        if (sw > 0 && (rc = sweep(t->workers, (int)o->threads, t->net, &t->ds)) != SSLRL_OK) {
+        if (sw > 0 && (rc = sweep(t->workers, (int)o->threads, t->net, &t->ds, o->mc > 0 ? o->n_sample : t->ds.n)) != SSLRL_OK) {
             fprintf(stderr, "sslrl-train: sweep failed: %s\n", sslrl_strerror(rc));
             return -1;
         }
@@ -579,12 +778,16 @@ static int curve_tests(trainer *t, long ep)
 }
 
 /* --select: model selection on validation episodes (never the test seeds). */
-static void select_round(trainer *t, long ep)
+static int select_round(trainer *t, long ep)
 {
     const options *o = t->o;
     if (o->select_n <= 0 || ((ep + 1) % o->select_every != 0 && ep + 1 != o->episodes))
-        return;
-    int vg = validation_goals(t->k, o->select_n);
+        return 0;
+    int vg = validation_goals(t->workers, (int)o->threads, t->net, o->select_n);
+    if (vg < 0) {
+        fprintf(stderr, "sslrl-train: validation after round %ld failed\n", ep + 1);
+        return -1;
+    }
     if (vg >= t->best_goals) {
         t->best_goals = vg;
         t->best_round = ep + 1;
@@ -593,6 +796,7 @@ static void select_round(trainer *t, long ep)
     if (!o->quiet)
         fprintf(stderr, "  validation after round %ld: %d/%ld goals (best %d, round %ld)\n", ep + 1, vg,
                 o->select_n, t->best_goals, t->best_round);
+    return 0;
 }
 
 /* Round ep: one episode, training, the curve's tests, selection, the log
@@ -602,7 +806,10 @@ static int train_round(trainer *t, long ep)
 {
     const options *o = t->o;
     if (ep < 0) {
-        t->best_goals = validation_goals(t->k, o->select_n);
+        if ((t->best_goals = validation_goals(t->workers, (int)o->threads, t->net, o->select_n)) < 0) {
+            fprintf(stderr, "sslrl-train: validation of the starting net failed\n");
+            return -1;
+        }
         sslrl_mlp_copy_params(t->best, t->net);
         if (!o->quiet)
             fprintf(stderr, "  validation of the starting net: %d/%ld goals\n", t->best_goals, o->select_n);
@@ -611,15 +818,35 @@ static int train_round(trainer *t, long ep)
     double eps = o->episodes > 1 ? o->eps0 + (o->eps1 - o->eps0) * (double)ep / (double)(o->episodes - 1) : o->eps0;
     if (o->replay == 0)
         t->ds.n = (int)o->n_sample;
-    sslrl_state fin;
-    int steps;
-    double guide = o->guide_episodes > 0 && ep < o->guide_episodes
-                       ? o->guide0 * (1.0 - (double)ep / (double)o->guide_episodes) : 0.0;
-    int rc = train_episode(t->k, &t->ds, tool_train_seed(o->seed, (uint64_t)ep), eps, guide, &t->rng, &fin,
-                           &steps);
-    if (rc != SSLRL_OK) {
-        fprintf(stderr, "sslrl-train: episode %ld failed: %s\n", ep + 1, sslrl_strerror(rc));
-        return -1;
+    long steps;
+    const char *outcome;
+    double cost;
+    if (o->mc > 0) { /* the round's greedy episodes, their states at the end of the set */
+        const int first = t->ds.n;
+        t->mc.round = ep;
+        int rc = mc_play(t->workers, (int)o->threads, t->net, &t->mc, &t->ds, &steps);
+        if (rc != SSLRL_OK) {
+            fprintf(stderr, "sslrl-train: round %ld failed: %s\n", ep + 1, sslrl_strerror(rc));
+            return -1;
+        }
+        cost = 0;
+        for (int i = first; i < t->ds.n; i++)
+            cost += t->ds.t[i] / (double)steps;
+        outcome = "mc";
+    } else {
+        sslrl_state fin;
+        int n;
+        double guide = o->guide_episodes > 0 && ep < o->guide_episodes
+                           ? o->guide0 * (1.0 - (double)ep / (double)o->guide_episodes) : 0.0;
+        int rc = train_episode(t->k, &t->ds, tool_train_seed(o->seed, (uint64_t)ep), eps, guide, &t->rng, &fin,
+                               &n);
+        if (rc != SSLRL_OK) {
+            fprintf(stderr, "sslrl-train: episode %ld failed: %s\n", ep + 1, sslrl_strerror(rc));
+            return -1;
+        }
+        steps = n;
+        cost = 0.01 * (n - 1) + sslrl_experiment_cost((sslrl_outcome)fin.outcome);
+        outcome = sslrl_outcome_name((sslrl_outcome)fin.outcome);
     }
     if (o->replay > 0)
         ds_keep_last(&t->ds, (int)o->n_sample, (int)o->replay);
@@ -628,15 +855,14 @@ static int train_round(trainer *t, long ep)
         return -1;
     int goals = curve_tests(t, ep);
     double rate = t->win_n ? (double)t->win_goals / t->win_n : 0;
-    select_round(t, ep);
-    double cost = 0.01 * (steps - 1) + sslrl_experiment_cost((sslrl_outcome)fin.outcome);
+    if (select_round(t, ep) != 0)
+        return -1;
     double el = tool_now() - t->t0;
-    const char *outcome = sslrl_outcome_name((sslrl_outcome)fin.outcome);
     if (!o->quiet)
-        fprintf(stderr, "ep %4ld/%ld  steps %3d  %-9s  cost %.2f  loss %.2e  tests %d/%ld  running %5.1f%%  eps %.3f  %6.1f s\n",
+        fprintf(stderr, "ep %4ld/%ld  steps %3ld  %-9s  cost %.2f  loss %.2e  tests %d/%ld  running %5.1f%%  eps %.3f  %6.1f s\n",
                 ep + 1, o->episodes, steps, outcome, cost, loss, goals, o->tests, 100 * rate, eps, el);
     if (t->curve)
-        fprintf(t->curve, "%ld,%d,%s,%.4f,%.6e,%d,%ld,%.4f,%.4f,%.2f\n", ep + 1, steps, outcome, cost, loss,
+        fprintf(t->curve, "%ld,%ld,%s,%.4f,%.6e,%d,%ld,%.4f,%.4f,%.2f\n", ep + 1, steps, outcome, cost, loss,
                 goals, o->tests, rate, eps, el);
     return 0;
 }
@@ -656,6 +882,7 @@ static int save(trainer *t)
     memset(&meta, 0, sizeof meta);
     meta.experiment = (int)o->exp_id;
     meta.world = t->p;
+    meta.lead_speed = t->e.lead_speed;
     meta.train = (sslrl_train_meta){.seed = o->seed, .episodes = (int)o->episodes,
                                     .epochs = (int)o->epochs, .gamma = o->gamma, .epsilon = o->eps0,
                                     .epsilon_min = o->eps1, .lr = o->lr, .replay = (int)o->replay,
@@ -683,6 +910,10 @@ static void teardown(trainer *t)
     free(t->ds.t);
     free(t->ds.s);
     sslrl_mlp_destroy(t->best);
+    for (int w = 0; w < 16; w++) {
+        free(t->mc.buf[w].s);
+        free(t->mc.buf[w].t);
+    }
     for (long w = 0; w < t->o->threads; w++)
         sslrl_skill_destroy(t->workers[w]);
     sslrl_skill_destroy(t->k);

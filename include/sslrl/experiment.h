@@ -73,7 +73,17 @@ typedef struct sslrl_experiment {
                              velocity is part of the state) */
     double speeds[3];
     double omegas[SSLRL_N_OMEGAS];
+    double lead_speed;    /* moving ball: 0 (the paper's), or the speed in
+                             m/s at which the net's inputs assume the robot
+                             goes to meet the ball: they then describe the
+                             ball where it will be when it gets there
+                             (sslrl_experiment_features). Set by
+                             sslrl_experiment_set_lead(); a weights file
+                             records it. */
 } sslrl_experiment;
+
+#define SSLRL_LEAD_SPEED_MIN 0.05 /* m/s; 0 is off */
+#define SSLRL_LEAD_SPEED_MAX 10.0
 
 /* Fills *out for experiment id (1..6) as the paper defines it. Returns
  * SSLRL_OK or SSLRL_EINVAL. */
@@ -83,6 +93,12 @@ int sslrl_experiment_get(int id, sslrl_experiment *out);
  * holds each action for SSLRL_SSL_HOLD steps. Returns SSLRL_OK or
  * SSLRL_EINVAL. */
 int sslrl_experiment_for_world(int id, const sslrl_world_params *p, sslrl_experiment *out);
+
+/* Sets e->lead_speed: 0, or in [SSLRL_LEAD_SPEED_MIN, SSLRL_LEAD_SPEED_MAX]
+ * for a moving-ball experiment. Returns SSLRL_OK or SSLRL_EINVAL (NULL, out
+ * of range, not finite, or a lead for a stationary ball), leaving e as it
+ * was. */
+int sslrl_experiment_set_lead(sslrl_experiment *e, double speed);
 
 /* The command of action index a. Returns SSLRL_OK or SSLRL_EINVAL. */
 int sslrl_experiment_action(const sslrl_experiment *e, int a, sslrl_command *out);
@@ -116,7 +132,11 @@ void sslrl_experiment_state_vars(const sslrl_experiment *e, const sslrl_world_pa
  * heading error as (cos alpha, sin alpha), D itself, then the velocities
  * as they are; with velocity_inputs instead the robot's velocity in the
  * same frame, its turning rate, then (moving ball) the ball's velocity;
- * writes e->n_features doubles. */
+ * writes e->n_features doubles. With a lead speed u (moving ball), the
+ * ball's place in all of them is where it will be after the time tau the
+ * robot needs at u to reach it there: its rolling path under
+ * p->ball_decel, tau = (distance robot - ball at tau, less the robot's
+ * front distance) / u, found by five fixed-point steps from tau = 0. */
 void sslrl_experiment_features(const sslrl_experiment *e, const sslrl_world_params *p,
                                const sslrl_state *s, double *x);
 

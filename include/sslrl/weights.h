@@ -14,6 +14,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "sslrl/experiment.h"
 #include "sslrl/mlp.h"
 #include "sslrl/world.h"
 
@@ -21,8 +22,9 @@
 extern "C" {
 #endif
 
-#define SSLRL_WEIGHTS_VERSION 4 /* 2: the robot model and its parameters; 3: the SSL body;
-                                   4: the value calibration (version 3 files still load) */
+#define SSLRL_WEIGHTS_VERSION 5 /* 2: the robot model and its parameters; 3: the SSL body;
+                                   4: the value calibration; 5: the moving ball's lead speed
+                                   (versions 3 and 4 still load) */
 
 /* How a net was trained (recorded, not used at run time). */
 typedef struct sslrl_train_meta {
@@ -91,7 +93,15 @@ typedef struct sslrl_weights_meta {
     sslrl_world_params world;     /* physics and field it was trained on */
     sslrl_train_meta train;
     sslrl_value_calibration calib; /* n = 0: none */
+    double lead_speed;            /* the net's inputs lead a moving ball at this
+                                     speed (sslrl_experiment.lead_speed); 0: none,
+                                     as in every version 3 and 4 file */
 } sslrl_weights_meta;
+
+/* The experiment a file's net was trained for: sslrl_experiment_for_world()
+ * of its experiment and world, with its lead speed. Returns SSLRL_OK or
+ * SSLRL_EINVAL (meta NULL or not as sslrl_weights_load() leaves it). */
+int sslrl_weights_experiment(const sslrl_weights_meta *meta, sslrl_experiment *out);
 
 /* Writes m and meta to path (atomically: a temporary file path.tmpXXXXXX in
  * the same directory, fsync'd, renamed into place; mode 0644). Refuses with

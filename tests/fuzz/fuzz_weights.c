@@ -24,7 +24,7 @@ static void check_accepted(sslrl_mlp *m, const sslrl_weights_meta *meta)
     if (sslrl_world_params_check(&meta->world) != SSLRL_OK)
         abort();
     sslrl_experiment e;
-    if (sslrl_experiment_for_world(meta->experiment, &meta->world, &e) != SSLRL_OK ||
+    if (sslrl_weights_experiment(meta, &e) != SSLRL_OK ||
         sslrl_mlp_size(m, 0) != e.n_features)
         abort();
     sslrl_state s;
