@@ -308,19 +308,30 @@ static double rolled(const sslrl_world_params *p, double sp, double t)
 
 /* *led = *s with the ball where the robot, at e->lead_speed, meets it
  * (sslrl_experiment_features); returns led, or s itself when the ball is
- * still. */
+ * still. memo (may be NULL) keeps the last robot place's distance. */
 static const sslrl_state *lead_ball(const sslrl_experiment *e, const sslrl_world_params *p,
-                                    const sslrl_state *s, sslrl_state *led)
+                                    const sslrl_state *s, sslrl__lead_memo *memo, sslrl_state *led)
 {
     const double vx = s->ball[2], vy = s->ball[3], sp = sqrt(vx * vx + vy * vy);
     if (!(sp > 0))
         return s;
-    const double ux = vx / sp, uy = vy / sp, front = sslrl_world_front_distance(p);
+    const double ux = vx / sp, uy = vy / sp;
+    const double key[6] = {s->robot[0], s->robot[1], s->ball[0], s->ball[1], vx, vy};
     double d = 0;
-    for (int i = 0; i < 5; i++) {
-        const double dx = s->ball[0] + ux * d - s->robot[0], dy = s->ball[1] + uy * d - s->robot[1];
-        const double gap = sqrt(dx * dx + dy * dy) - front;
-        d = rolled(p, sp, (gap > 0 ? gap : 0) / e->lead_speed);
+    if (memo && memo->set && memcmp(memo->key, key, sizeof key) == 0) {
+        d = memo->d;
+    } else {
+        const double front = sslrl_world_front_distance(p);
+        for (int i = 0; i < 5; i++) {
+            const double dx = s->ball[0] + ux * d - s->robot[0], dy = s->ball[1] + uy * d - s->robot[1];
+            const double gap = sqrt(dx * dx + dy * dy) - front;
+            d = rolled(p, sp, (gap > 0 ? gap : 0) / e->lead_speed);
+        }
+        if (memo) {
+            memcpy(memo->key, key, sizeof key);
+            memo->d = d;
+            memo->set = 1;
+        }
     }
     *led = *s;
     led->ball[0] += ux * d;
@@ -335,7 +346,7 @@ static void features(const sslrl_experiment *e, const sslrl_world_params *p, con
 {
     sslrl_state led;
     if (e->moving_ball && e->lead_speed > 0)
-        s = lead_ball(e, p, s, &led);
+        s = lead_ball(e, p, s, cache ? &cache->lead : NULL, &led);
     const sslrl__aim *aim = aim_of(e, p, s, aims);
     const double *place = place_of(s, aim, place_memo);
     sslrl__memo one = {0};

@@ -27,10 +27,13 @@ static int setup(void **st)
     return 0;
 }
 
-static sslrl_skill *make_skill(int id, uint64_t seed)
+/* A skill of experiment id with an untrained 16-16 net; lead: its lead
+ * speed (0: none). */
+static sslrl_skill *make_led_skill(int id, uint64_t seed, double lead)
 {
     sslrl_experiment e;
     sslrl_experiment_for_world(id, &P, &e);
+    assert_int_equal(sslrl_experiment_set_lead(&e, lead), SSLRL_OK);
     int sizes[4] = {e.n_features, 16, 16, 1};
     sslrl_mlp *m = NULL;
     assert_int_equal(sslrl_mlp_create(4, sizes, 4, seed, &m), SSLRL_OK);
@@ -39,6 +42,8 @@ static sslrl_skill *make_skill(int id, uint64_t seed)
     sslrl_mlp_destroy(m);
     return k;
 }
+
+static sslrl_skill *make_skill(int id, uint64_t seed) { return make_led_skill(id, seed, 0); }
 
 /* A random state; kind 0: anywhere, 1: touching the ball, 2: ball at the
  * kicker, 3: a few cm from the ball, 4: the ball between the wheels or
@@ -301,10 +306,14 @@ static void test_ssl_ball_left_in_defense_area_is_a_failure(void **st)
     sslrl_skill_destroy(k);
 }
 
-static void test_q_and_argmin(void **st)
+/* Every q is the step's cost plus the discounted net value of the
+ * features of its next state, each computed alone (no memo), the
+ * terminal costs, or 0 after a kick check; the argmin takes the lowest
+ * index. Experiment 3, and experiment 5 with a lead (its memo per robot
+ * place). */
+static void check_q_and_argmin(int id, double lead)
 {
-    (void)st;
-    sslrl_skill *k = make_skill(3, 5);
+    sslrl_skill *k = make_led_skill(id, 5, lead);
     const sslrl_experiment *e = sslrl_skill_experiment(k);
     sslrl_rng r;
     sslrl_rng_seed(&r, 77);
@@ -327,13 +336,18 @@ static void test_q_and_argmin(void **st)
         const sslrl_state *nx = sslrl_skill_next_states(k);
         for (int a = 0; a < e->n_actions; a++) {
             assert_true(q[a] >= d.value);
-            if (q[a] == d.value)
-                assert_true(a >= d.action); /* lowest index on ties */
+            if (q[a] == d.value && a < d.action) { /* lowest index on ties, but a kick turns least */
+                sslrl_command ca, cb;
+                sslrl_experiment_action(e, a, &ca);
+                sslrl_experiment_action(e, d.action, &cb);
+                assert_true(sslrl_experiment_is_kick(e, a) && sslrl_experiment_is_kick(e, d.action));
+                assert_true(fabs(cb.omega) < fabs(ca.omega));
+            }
             double expect;
             if (nx[a].outcome) {
                 expect = sslrl_experiment_cost((sslrl_outcome)nx[a].outcome);
             } else {
-                double x[9], v;
+                double x[SSLRL_MAX_FEATURES], v;
                 sslrl_experiment_features(e, &P, &nx[a], x);
                 sslrl_mlp_forward(sslrl_skill_mlp(k), x, &v);
                 expect = 0.01 + 0.98 * v;
@@ -354,6 +368,9 @@ static void test_q_and_argmin(void **st)
     assert_true(kick_checked > 0);
     sslrl_skill_destroy(k);
 }
+
+static void test_q_and_argmin(void **st) { (void)st; check_q_and_argmin(3, 0); }
+static void test_q_and_argmin_led(void **st) { (void)st; check_q_and_argmin(5, 1.0); }
 
 static void test_scoring_kick_is_chosen(void **st)
 {
@@ -531,6 +548,7 @@ int main(void)
         cmocka_unit_test_teardown(test_ssl_kick_does_not_rescue_shielded_state, back_to_paper),
         cmocka_unit_test_teardown(test_ssl_ball_left_in_defense_area_is_a_failure, back_to_paper),
         cmocka_unit_test(test_q_and_argmin),
+        cmocka_unit_test(test_q_and_argmin_led),
         cmocka_unit_test(test_scoring_kick_is_chosen),
         cmocka_unit_test(test_calibration_reads_the_value),
         cmocka_unit_test(test_errors),
