@@ -21,8 +21,8 @@ DEBIAN_PACKAGES := build-essential pkg-config libode-dev liblcm-dev liblcm-bin \
                    python3 python3-matplotlib python3-venv clang libclang-rt-14-dev
 
 # The library's version; the soname changes with SOVERSION only.
-VERSION   := 0.2.0
-SOVERSION := 1
+VERSION   := 0.3.0
+SOVERSION := 2
 PREFIX    ?= /usr/local
 DESTDIR   ?=
 BINDIR    ?= $(PREFIX)/bin
