@@ -52,7 +52,13 @@ static void usage(FILE *f)
             "                       values; default 1)\n"
             "      --branches B     --mc: from B states of each episode's path, one random\n"
             "                       action and the greedy policy after it (default 0)\n"
-            "      --threads N      threads for the sweeps, --mc and --select (default 2)\n"
+            "      --search K       direct policy search instead of value training: every round\n"
+            "                       adds --sigma times a standard normal to every parameter and\n"
+            "                       keeps the change if the greedy policy's total cost over K\n"
+            "                       training episodes (the same K every round) is no higher\n"
+            "                       (default 0)\n"
+            "      --sigma S        --search's step (default 0.001)\n"
+            "      --threads N      threads for the sweeps, --mc, --search and --select (default 2)\n"
             "      --sample N       add N states drawn around the ball (a third anywhere 0.11-2 m\n"
             "                       away, a third within 0.4 m, a third behind it roughly aimed)\n"
             "                       to the training set for good; the sweeps keep their targets\n"
@@ -462,6 +468,36 @@ static int validation_goals(sslrl_skill **workers, int n_workers, const sslrl_ml
     return goals;
 }
 
+/* --search: the greedy policy's total cost on the K search episodes, in
+ * hundredths (a decision after the first 1, a failure 100: integers, so
+ * the sum is the same in any order and at any thread count). */
+typedef struct {
+    uint64_t seed;
+    long cost[16];
+} search_score;
+
+static int search_item(void *ctx, sslrl_skill *k, int w, long i)
+{
+    search_score *sc = ctx;
+    sslrl_state f;
+    int steps;
+    int rc = sslrl_skill_play(k, tool_train_seed(sc->seed ^ 0x53524348ull, (uint64_t)i), 0, NULL, NULL, NULL, &f,
+                              &steps);
+    sc->cost[w] += (steps > 0 ? steps - 1 : 0) + (f.outcome == SSLRL_OUTCOME_GOAL ? 0 : 100);
+    return rc;
+}
+
+static long search_cost(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, uint64_t seed, long k)
+{
+    search_score sc = {seed, {0}};
+    if (parallel_for(workers, n_workers, net, k, search_item, &sc) != SSLRL_OK)
+        return -1;
+    long total = 0;
+    for (int w = 0; w < n_workers; w++)
+        total += sc.cost[w];
+    return total;
+}
+
 static int parse_hidden(const char *arg, int *sizes, int *n)
 {
     const char *p = arg;
@@ -482,10 +518,10 @@ static int parse_hidden(const char *arg, int *sizes, int *n)
 /* ---- the command line ------------------------------------------------------------ */
 
 typedef struct options {
-    long exp_id, episodes, epochs, replay, tests, guide_episodes, sweeps, threads, n_sample, mc, branches;
+    long exp_id, episodes, epochs, replay, tests, guide_episodes, sweeps, threads, n_sample, mc, branches, search;
     long select_n, select_every;
     uint64_t seed;
-    double gamma, eps0, eps1, lr, init_value, guide0, l2, lambda, lead;
+    double gamma, eps0, eps1, lr, init_value, guide0, l2, lambda, lead, sigma;
     int hidden[SSLRL_MLP_MAX_LAYERS], n_hidden;
     const char *curve_path, *out_path, *init_path, *world_path;
     sslrl_field_preset preset;
@@ -497,7 +533,7 @@ typedef struct options {
 /* Returns 0 to train, 1 after --help, 2 on a usage error (said why). */
 static int parse_args(int argc, char **argv, options *o)
 {
-    enum { O_HIDDEN = 256, O_GAMMA, O_EPS, O_EPSMIN, O_LR, O_EPOCHS, O_REPLAY, O_TESTS, O_CURVE, O_FIELD, O_INIT, O_GUIDE, O_GUIDE_EPS, O_SWEEPS, O_THREADS, O_SAMPLE, O_L2, O_SELECT, O_SELECT_EVERY, O_INIT_FROM, O_ROBOT, O_MC, O_LAMBDA, O_WORLD, O_BRANCHES, O_LEAD };
+    enum { O_HIDDEN = 256, O_GAMMA, O_EPS, O_EPSMIN, O_LR, O_EPOCHS, O_REPLAY, O_TESTS, O_CURVE, O_FIELD, O_INIT, O_GUIDE, O_GUIDE_EPS, O_SWEEPS, O_THREADS, O_SAMPLE, O_L2, O_SELECT, O_SELECT_EVERY, O_INIT_FROM, O_ROBOT, O_MC, O_LAMBDA, O_WORLD, O_BRANCHES, O_LEAD, O_SEARCH, O_SIGMA };
     static const struct option longopts[] = {
         {"experiment", required_argument, 0, 'e'}, {"episodes", required_argument, 0, 'n'},
         {"seed", required_argument, 0, 's'},       {"hidden", required_argument, 0, O_HIDDEN},
@@ -505,7 +541,7 @@ static int parse_args(int argc, char **argv, options *o)
         {"epsilon-min", required_argument, 0, O_EPSMIN}, {"lr", required_argument, 0, O_LR},
         {"epochs", required_argument, 0, O_EPOCHS}, {"replay", required_argument, 0, O_REPLAY},
         {"tests", required_argument, 0, O_TESTS},  {"curve", required_argument, 0, O_CURVE},
-        {"field", required_argument, 0, O_FIELD}, {"robot", required_argument, 0, O_ROBOT}, {"world", required_argument, 0, O_WORLD}, {"lead", required_argument, 0, O_LEAD},  {"init-value", required_argument, 0, O_INIT},
+        {"field", required_argument, 0, O_FIELD}, {"robot", required_argument, 0, O_ROBOT}, {"world", required_argument, 0, O_WORLD}, {"lead", required_argument, 0, O_LEAD}, {"search", required_argument, 0, O_SEARCH}, {"sigma", required_argument, 0, O_SIGMA},  {"init-value", required_argument, 0, O_INIT},
         {"guide", required_argument, 0, O_GUIDE},  {"guide-episodes", required_argument, 0, O_GUIDE_EPS},
         {"sweeps", required_argument, 0, O_SWEEPS}, {"mc", required_argument, 0, O_MC}, {"lambda", required_argument, 0, O_LAMBDA}, {"branches", required_argument, 0, O_BRANCHES}, {"threads", required_argument, 0, O_THREADS},
         {"sample", required_argument, 0, O_SAMPLE}, {"l2", required_argument, 0, O_L2},
@@ -526,6 +562,7 @@ static int parse_args(int argc, char **argv, options *o)
     o->threads = 2;
     o->select_every = 3;
     o->lambda = 1.0;
+    o->sigma = 0.001;
     o->n_hidden = 2;
     o->hidden[0] = o->hidden[1] = 32;
     const char *field_name = "paper", *robot_name = "paper";
@@ -553,6 +590,8 @@ static int parse_args(int argc, char **argv, options *o)
         case O_FIELD: field_name = optarg; break;
         case O_ROBOT: robot_name = optarg; break;
         case O_WORLD: o->world_path = optarg; break;
+        case O_SEARCH: bad |= tool_int("--search", optarg, 0, 1000000, &o->search); break;
+        case O_SIGMA: bad |= tool_double("--sigma", optarg, 1e-9, 1.0, &o->sigma); break;
         case O_LEAD: bad |= tool_double("--lead", optarg, 0.0, SSLRL_LEAD_SPEED_MAX, &o->lead); break;
         case O_GUIDE: bad |= tool_double("--guide", optarg, 0.0, 1.0, &o->guide0); break;
         case O_GUIDE_EPS: bad |= tool_int("--guide-episodes", optarg, 0, 1000000, &o->guide_episodes); break;
@@ -577,6 +616,10 @@ static int parse_args(int argc, char **argv, options *o)
         if (!bad && o->exp_id == 0)
             fprintf(stderr, "sslrl-train: --experiment is required\n");
         usage(stderr);
+        return 2;
+    }
+    if (o->search > 0 && (o->mc > 0 || o->n_sample > 0 || o->sweeps > 0)) {
+        fprintf(stderr, "sslrl-train: --search trains no value: no --mc, --sample or --sweeps with it\n");
         return 2;
     }
     if (o->mc > 0 && o->guide0 > 0) {
@@ -615,6 +658,8 @@ typedef struct trainer {
     long best_round;
     sslrl_skill *workers[16];
     mc_round mc;           /* --mc: this round's greedy episodes */
+    sslrl_mlp *incumbent;  /* --search: the net kept so far, and its cost */
+    long incumbent_cost;
     FILE *curve;
     sslrl_mlp_train_opts opts;
     sslrl_rng rng;
@@ -688,6 +733,11 @@ static int setup(trainer *t)
         return -1;
     }
     t->best_goals = -1;
+    if (o->search > 0 && sslrl_mlp_clone(t->net, &t->incumbent) != SSLRL_OK) {
+        fprintf(stderr, "sslrl-train: out of memory\n");
+        return -1;
+    }
+    t->incumbent_cost = -1;
     for (long w = 0; w < o->threads; w++) {
         int rc = sslrl_skill_create(&t->e, &t->p, t->net, o->gamma, &t->workers[w]);
         if (rc != SSLRL_OK) {
@@ -821,7 +871,32 @@ static int train_round(trainer *t, long ep)
     long steps;
     const char *outcome;
     double cost;
-    if (o->mc > 0) { /* the round's greedy episodes, their states at the end of the set */
+    if (o->search > 0) { /* a step of the parameters, kept if the search episodes cost no more */
+        if (t->incumbent_cost < 0 &&
+            (t->incumbent_cost = search_cost(t->workers, (int)o->threads, t->net, o->seed, o->search)) < 0) {
+            fprintf(stderr, "sslrl-train: round %ld failed\n", ep + 1);
+            return -1;
+        }
+        sslrl_rng r;
+        sslrl_rng_seed(&r, tool_train_seed(o->seed ^ 0x5349474Dull, (uint64_t)ep));
+        double *prm = sslrl_mlp_params(t->net);
+        for (size_t i = 0; i < sslrl_mlp_n_params(t->net); i++)
+            prm[i] += o->sigma * sslrl_rng_normal(&r);
+        steps = search_cost(t->workers, (int)o->threads, t->net, o->seed, o->search);
+        if (steps < 0) {
+            fprintf(stderr, "sslrl-train: round %ld failed\n", ep + 1);
+            return -1;
+        }
+        if (steps <= t->incumbent_cost) {
+            t->incumbent_cost = steps;
+            sslrl_mlp_copy_params(t->incumbent, t->net);
+            outcome = "kept";
+        } else {
+            sslrl_mlp_copy_params(t->net, t->incumbent);
+            outcome = "undone";
+        }
+        cost = (double)steps / (100.0 * (double)o->search);
+    } else if (o->mc > 0) { /* the round's greedy episodes, their states at the end of the set */
         const int first = t->ds.n;
         t->mc.round = ep;
         int rc = mc_play(t->workers, (int)o->threads, t->net, &t->mc, &t->ds, &steps);
@@ -850,8 +925,8 @@ static int train_round(trainer *t, long ep)
     }
     if (o->replay > 0)
         ds_keep_last(&t->ds, (int)o->n_sample, (int)o->replay);
-    double loss;
-    if (fit(t, &loss) != 0)
+    double loss = 0;
+    if (o->search == 0 && fit(t, &loss) != 0)
         return -1;
     int goals = curve_tests(t, ep);
     double rate = t->win_n ? (double)t->win_goals / t->win_n : 0;
@@ -910,6 +985,7 @@ static void teardown(trainer *t)
     free(t->ds.t);
     free(t->ds.s);
     sslrl_mlp_destroy(t->best);
+    sslrl_mlp_destroy(t->incumbent);
     for (int w = 0; w < 16; w++) {
         free(t->mc.buf[w].s);
         free(t->mc.buf[w].t);
