@@ -245,6 +245,8 @@ static int load_one(srv_skillset *set, const char *path, const srv_world *world,
                     fprintf(log, "%c%d", l ? '-' : ' ', sslrl_mlp_size(m, l));
                 fprintf(log, ", gamma %g, %d training episodes, ", meta.train.gamma,
                         meta.train.episodes);
+                if (meta.lead_speed > 0)
+                    fprintf(log, "the ball led at %g m/s, ", meta.lead_speed);
                 if (meta.calib.n)
                     fprintf(log, "value calibrated on %d episodes)\n", meta.calib.episodes);
                 else

@@ -99,8 +99,9 @@ typedef struct sslrl_decision {
 int sslrl_skill_create(const sslrl_experiment *e, const sslrl_world_params *p,
                        const sslrl_mlp *m, double gamma, sslrl_skill **out);
 /* A weights file as a ready skill: sslrl_weights_load(), then a skill for
- * the file's experiment on the world parameters and with the gamma the
- * file records. expect_experiment 1..6 refuses a file of another experiment
+ * the file's experiment (sslrl_weights_experiment(): with its lead speed)
+ * on the world parameters and with the gamma the file records, and its
+ * value calibration. expect_experiment 1..6 refuses a file of another experiment
  * (SSLRL_EMISMATCH); 0 accepts any. Beyond sslrl_weights_load()'s refusals
  * (same codes, same messages), refuses world parameters that
  * sslrl_world_params_check() rejects and a gamma outside (0, 1]
