@@ -22,7 +22,7 @@ int main(int argc, char **argv)
     }
     sslrl_experiment e;
     sslrl_skill *skill;
-    int rc = sslrl_experiment_get(meta.experiment, &e);
+    int rc = sslrl_weights_experiment(&meta, &e); /* its experiment, world and lead */
     if (rc == SSLRL_OK)
         rc = sslrl_skill_create(&e, &meta.world, net, meta.train.gamma, &skill);
     /* what the values mean, if the file says (sslrl_skill_load() does this itself) */
@@ -39,6 +39,18 @@ int main(int argc, char **argv)
     if (rc == SSLRL_OK)
         rc = sslrl_skill_decide(skill, &s, &d);
     sslrl_skill_destroy(skill);
+    /* built by hand, it decides as the loader's skill does */
+    sslrl_skill *loaded;
+    sslrl_decision dl;
+    if (rc == SSLRL_OK && (rc = sslrl_skill_load(argv[1], 0, &loaded, NULL, err, sizeof err)) == SSLRL_OK) {
+        rc = sslrl_skill_decide(loaded, &s, &dl);
+        sslrl_skill_destroy(loaded);
+        if (rc == SSLRL_OK && (dl.action != d.action || dl.value != d.value)) {
+            fprintf(stderr, "the skill built by hand chose action %d, sslrl_skill_load()'s %d\n", d.action,
+                    dl.action);
+            return 1;
+        }
+    }
     if (rc != SSLRL_OK) {
         fprintf(stderr, "%s\n", sslrl_strerror(rc));
         return 1;

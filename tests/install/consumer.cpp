@@ -30,7 +30,7 @@ int main(int argc, char **argv)
     }
     sslrl_experiment e;
     sslrl_skill *raw = nullptr;
-    int rc = sslrl_experiment_get(meta.experiment, &e);
+    int rc = sslrl_weights_experiment(&meta, &e); /* its experiment, world and lead */
     if (rc == SSLRL_OK)
         rc = sslrl_skill_create(&e, &meta.world, net, meta.train.gamma, &raw);
     sslrl_mlp_destroy(net);
