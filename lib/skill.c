@@ -53,6 +53,9 @@ int sslrl_skill_create(const sslrl_experiment *e, const sslrl_world_params *p, c
     if (!e || !p || !m || !out || !(gamma > 0 && gamma <= 1) || e->n_actions < 1 ||
         e->n_actions > SSLRL_MAX_ACTIONS || e->n_features < 1 || e->n_features > SSLRL_MAX_FEATURES)
         return SSLRL_EINVAL;
+    sslrl_experiment lead_check = *e; /* a lead a file could not carry: refused */
+    if (sslrl_experiment_set_lead(&lead_check, e->lead_speed) != SSLRL_OK)
+        return SSLRL_EINVAL;
     if (sslrl_mlp_size(m, 0) != e->n_features)
         return SSLRL_EMISMATCH;
     sslrl_skill *k = calloc(1, sizeof *k);

@@ -131,12 +131,6 @@ typedef struct sslrl__memo {
 } sslrl__memo;
 #define SSLRL__HEADING_MEMO_BITS 6
 
-/* What the features of the lookahead's next states share, so that each is
- * computed once: a moving ball's lead, the last two aims (most next states share the ghost
- * ball's, the rest their translation's rollout's); the robot's place
- * against the ball (the nine turning rates of one translation share it);
- * its heading against the aim (the nine rates' headings come back in
- * every translation). Zeroed: empty. */
 /* A moving ball's lead for one robot place: keyed by the robot's x, y and
  * the ball's x, y, vx, vy (bit for bit), the distance it rolls. */
 typedef struct sslrl__lead_memo {
@@ -145,6 +139,12 @@ typedef struct sslrl__lead_memo {
     int set;
 } sslrl__lead_memo;
 
+/* What the features of the lookahead's next states share, so that each is
+ * computed once: a moving ball's lead, the last two aims (most next states share the ghost
+ * ball's, the rest their translation's rollout's); the robot's place
+ * against the ball (the nine turning rates of one translation share it);
+ * its heading against the aim (the nine rates' headings come back in
+ * every translation). Zeroed: empty. */
 typedef struct sslrl__features_cache {
     sslrl__aims aims;
     sslrl__lead_memo lead; /* the nine turning rates of a translation share it */

@@ -483,6 +483,25 @@ static void test_errors(void **st)
     assert_null(k2);
     assert_int_equal(sslrl_skill_create(e, &P, m, 0.0, &k2), SSLRL_EINVAL);
     sslrl_mlp_destroy(m);
+    /* A lead no file could carry: too slow, not finite, or on a ball at rest. */
+    sslrl_experiment led = *e, still;
+    int sizes2[3] = {e->n_features, 8, 1};
+    sslrl_mlp_create(3, sizes2, 1, 1, &m);
+    const double bad_lead[] = {0.01, NAN, -1};
+    for (int i = 0; i < 3; i++) {
+        led.lead_speed = bad_lead[i];
+        assert_int_equal(sslrl_skill_create(&led, &P, m, 0.9, &k2), SSLRL_EINVAL);
+    }
+    led.lead_speed = 1.0;
+    assert_int_equal(sslrl_skill_create(&led, &P, m, 0.9, &k2), SSLRL_OK);
+    sslrl_skill_destroy(k2);
+    sslrl_mlp_destroy(m);
+    sslrl_experiment_for_world(1, &P, &still);
+    still.lead_speed = 1.0;
+    int sizes1[3] = {still.n_features, 8, 1};
+    sslrl_mlp_create(3, sizes1, 1, 1, &m);
+    assert_int_equal(sslrl_skill_create(&still, &P, m, 0.9, &k2), SSLRL_EINVAL);
+    sslrl_mlp_destroy(m);
     sslrl_skill_destroy(k);
 }
 

@@ -117,11 +117,20 @@ static void test_mc_same_file(void **st)
     assert_int_not_equal(run("cmp -s %s/m1.sslrlw %s/m3.sslrlw", dir, dir), 0);
     assert_int_equal(run("test \"$(tail -c 12 %s/m1.sslrlw | head -c 8 | od -An -tx1 | tr -d ' \\n')\" = "
                          "000000000000f03f", dir), 0);
-    /* --search: its integer costs add up the same at any thread count */
-    const char *search = "-e 1 --gamma 1 --search 6 --sigma 0.01 --tests 0 --select 4 -q -n 3";
-    assert_int_equal(run("%s/sslrl-train %s --seed 5 -o %s/s2.sslrlw 2>/dev/null", bin, search, dir), 0);
-    assert_int_equal(run("%s/sslrl-train %s --seed 5 --threads 1 -o %s/s1.sslrlw 2>/dev/null", bin, search, dir), 0);
+    /* --search from Division B's shipped experiment-1 net (a step of 0.01
+     * is sometimes kept, sometimes undone there; the paper model's nets
+     * fail after any step, docs/RESULTS.md), and the integer costs that
+     * decide add up the same at any thread count */
+    const char *search = "-e 1 --gamma 1 --search 8 --sigma 0.01 --tests 0 --select 4 -n 6 "
+                         "--init weights/divb-ssl/exp1.sslrlw --world weights/divb-ssl/exp1.sslrlw";
+    assert_int_equal(run("%s/sslrl-train %s --seed 5 -o %s/s2.sslrlw 2>%s/s2.log", bin, search, dir, dir), 0);
+    assert_int_equal(run("%s/sslrl-train %s --seed 5 --threads 1 -o %s/s1.sslrlw 2>%s/s1.log", bin, search, dir,
+                         dir), 0);
+    assert_int_equal(run("grep -q ' kept ' %s/s1.log && grep -q ' undone ' %s/s1.log", dir, dir), 0);
     assert_int_equal(run("cmp -s %s/s1.sslrlw %s/s2.sslrlw", dir, dir), 0);
+    assert_int_equal(run("grep '^ep' %s/s1.log | awk '{print $3, $4, $5}' > %s/s1.cut && "
+                         "grep '^ep' %s/s2.log | awk '{print $3, $4, $5}' > %s/s2.cut && cmp -s %s/s1.cut %s/s2.cut",
+                         dir, dir, dir, dir, dir, dir), 0);
     /* trained in the world another file records: the same world bytes */
     assert_int_equal(run("%s/sslrl-train -e 2 -n 1 --epochs 0 --tests 0 -q --field divb --robot ssl -o %s/w.sslrlw "
                          "2>/dev/null", bin, dir), 0);
@@ -140,7 +149,7 @@ static void test_bad_arguments_and_files(void **st)
     assert_int_equal(run("%s/sslrl-train -e 1 --mc 2 --guide 0.5 2>/dev/null", bin), 2);
     assert_int_equal(run("%s/sslrl-train -e 1 --lambda 1.5 2>/dev/null", bin), 2);
     assert_int_equal(run("%s/sslrl-train -e 1 --search 5 --mc 2 2>/dev/null", bin), 2);
-    assert_int_equal(run("%s/sslrl-train -e 1 -n 1 --lead 1 -q -o %s/x.sslrlw 2>%s/err.txt", bin, dir, dir), 1);
+    assert_int_equal(run("%s/sslrl-train -e 1 -n 1 --lead 1 -q -o %s/x.sslrlw 2>%s/err.txt", bin, dir, dir), 2);
     assert_int_equal(run("grep -q 'moving-ball' %s/err.txt", dir), 0);
     assert_int_equal(run("%s/sslrl-train -e 1 -n 1 -q --world %s/none.sslrlw 2>%s/err.txt", bin, dir, dir), 1);
     assert_int_equal(run("grep -q 'none.sslrlw' %s/err.txt", dir), 0);

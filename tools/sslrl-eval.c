@@ -187,7 +187,7 @@ static int set_up(options *o, policy *pl)
         return 1;
     }
     sslrl_experiment_for_world((int)o->exp_id, &pl->p, &pl->e);
-    pl->e.lead_speed = meta->lead_speed; /* checked by the loader; 0 when scripted */
+    sslrl_experiment_set_lead(&pl->e, meta->lead_speed); /* checked by the loader; 0 when scripted */
     int rc = SSLRL_OK;
     if (o->scripted) {
         rc = sslrl_world_create(&pl->p, &pl->w);

@@ -55,8 +55,8 @@ static void usage(FILE *f)
             "      --search K       direct policy search instead of value training: every round\n"
             "                       adds --sigma times a standard normal to every parameter and\n"
             "                       keeps the change if the greedy policy's total cost over K\n"
-            "                       training episodes (the same K every round) is no higher\n"
-            "                       (default 0)\n"
+            "                       training episodes is no higher than the kept net's on the\n"
+            "                       same K (new ones every round; default 0)\n"
             "      --sigma S        --search's step (default 0.001)\n"
             "      --threads N      threads for the sweeps, --mc, --search and --select (default 2)\n"
             "      --sample N       add N states drawn around the ball (a third anywhere 0.11-2 m\n"
@@ -77,7 +77,11 @@ static void usage(FILE *f)
             "      --world FILE     train in the world FILE records (every parameter of its\n"
             "                       field and robot model) instead of --field's and --robot's\n"
             "  -o, --out FILE       weights file (default weights/expN.sslrlw)\n"
-            "  -q, --quiet          no per-episode progress\n");
+            "  -q, --quiet          no per-episode progress\n"
+            "The file records the world, the lead and the TD options above; not --mc, --branches,\n"
+            "--lambda, --search, --sigma or --world (keep the command). Under --mc the log's\n"
+            "and curve's \"steps\" are the round's states and its outcome \"mc\"; under --search\n"
+            "\"steps\" is the candidate's cost in hundredths and the outcome \"kept\" or \"undone\".\n");
 }
 
 /* The training set: visited states, their net inputs and their targets. */
@@ -249,19 +253,20 @@ static int parallel_for(sslrl_skill **workers, int n_workers, const sslrl_mlp *n
 {
     pthread_t th[16];
     work_job jobs[16];
-    int started = 0;
+    int created[16] = {0};
     for (int w = 0; w < n_workers; w++) {
         sslrl_mlp_copy_params(sslrl_skill_mlp(workers[w]), net);
         jobs[w] = (work_job){fn, ctx, workers[w], w, n * w / n_workers, n * (w + 1) / n_workers, SSLRL_OK};
     }
     for (int w = 1; w < n_workers; w++)
         if (pthread_create(&th[w], NULL, work_main, &jobs[w]) == 0)
-            started = w;
+            created[w] = 1;
         else
             jobs[w].rc = SSLRL_ETHREAD;
     work_main(&jobs[0]);
-    for (int w = 1; w <= started; w++)
-        pthread_join(th[w], NULL);
+    for (int w = 1; w < n_workers; w++)
+        if (created[w])
+            pthread_join(th[w], NULL);
     for (int w = 0; w < n_workers; w++)
         if (jobs[w].rc != SSLRL_OK)
             return jobs[w].rc;
@@ -340,12 +345,15 @@ static int play_greedy(sslrl_skill *k, const mc_round *m, path_buf *b, sslrl_sta
     }
     if (rc != SSLRL_OK)
         return rc;
+    /* A state's step is one decision; the lookahead's q discounts once per
+     * held action (hold decisions), so a decision discounts by gamma^(1/hold). */
     const double step = sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
+    const double discount = m->e->hold > 1 ? pow(m->gamma, 1.0 / m->e->hold) : m->gamma;
     double g = sslrl_experiment_cost((sslrl_outcome)s.outcome); /* the return after state q */
     for (long q = b->n - 1; q >= first; q--) {
         g = (1.0 - m->lambda) * b->t[q] + m->lambda * g;
         b->t[q] = g < 1.0 ? g : 1.0;
-        g = step + m->gamma * g;
+        g = step + discount * g;
     }
     return SSLRL_OK;
 }
@@ -386,7 +394,7 @@ static int mc_item(void *ctx, sslrl_skill *k, int w, long i)
 
 /* One round of --mc: n greedy episodes over the workers, their states and
  * targets appended to d in episode order. Returns an SSLRL code; *states
- * and *goals count what was played (goals of the training starts only). */
+ * counts the states added. */
 static int mc_play(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, mc_round *m, dataset *d,
                    long *states)
 {
@@ -468,11 +476,12 @@ static int validation_goals(sslrl_skill **workers, int n_workers, const sslrl_ml
     return goals;
 }
 
-/* --search: the greedy policy's total cost on the K search episodes, in
+/* --search: the greedy policy's total cost on round r's K search episodes, in
  * hundredths (a decision after the first 1, a failure 100: integers, so
  * the sum is the same in any order and at any thread count). */
 typedef struct {
     uint64_t seed;
+    long first;
     long cost[16];
 } search_score;
 
@@ -481,15 +490,16 @@ static int search_item(void *ctx, sslrl_skill *k, int w, long i)
     search_score *sc = ctx;
     sslrl_state f;
     int steps;
-    int rc = sslrl_skill_play(k, tool_train_seed(sc->seed ^ 0x53524348ull, (uint64_t)i), 0, NULL, NULL, NULL, &f,
+    int rc = sslrl_skill_play(k, tool_train_seed(sc->seed ^ 0x53524348ull, (uint64_t)(sc->first + i)), 0, NULL, NULL, NULL, &f,
                               &steps);
     sc->cost[w] += (steps > 0 ? steps - 1 : 0) + (f.outcome == SSLRL_OUTCOME_GOAL ? 0 : 100);
     return rc;
 }
 
-static long search_cost(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, uint64_t seed, long k)
+static long search_cost(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, uint64_t seed, long r,
+                        long k)
 {
-    search_score sc = {seed, {0}};
+    search_score sc = {seed, r * k, {0}};
     if (parallel_for(workers, n_workers, net, k, search_item, &sc) != SSLRL_OK)
         return -1;
     long total = 0;
@@ -626,6 +636,13 @@ static int parse_args(int argc, char **argv, options *o)
         fprintf(stderr, "sslrl-train: --mc replaces the exploring episode: no --guide with it\n");
         return 2;
     }
+    sslrl_experiment probe;
+    sslrl_experiment_get((int)o->exp_id, &probe);
+    if (sslrl_experiment_set_lead(&probe, o->lead) != SSLRL_OK) {
+        fprintf(stderr, "sslrl-train: --lead %g: want 0, or %g-%g m/s for a moving-ball experiment (2, 5, 6)\n",
+                o->lead, SSLRL_LEAD_SPEED_MIN, SSLRL_LEAD_SPEED_MAX);
+        return 2;
+    }
     if (o->n_sample > 0 && o->sweeps == 0)
         o->sweeps = 1; /* a fixed sample needs its targets refreshed */
     if (sslrl_field_preset_parse(field_name, &o->preset) != SSLRL_OK) {
@@ -658,8 +675,7 @@ typedef struct trainer {
     long best_round;
     sslrl_skill *workers[16];
     mc_round mc;           /* --mc: this round's greedy episodes */
-    sslrl_mlp *incumbent;  /* --search: the net kept so far, and its cost */
-    long incumbent_cost;
+    sslrl_mlp *incumbent;  /* --search: the net kept so far */
     FILE *curve;
     sslrl_mlp_train_opts opts;
     sslrl_rng rng;
@@ -721,11 +737,7 @@ static int setup(trainer *t)
         sslrl_world_params_init(&t->p, o->preset, o->robot);
     }
     sslrl_experiment_for_world((int)o->exp_id, &t->p, &t->e);
-    if (sslrl_experiment_set_lead(&t->e, o->lead) != SSLRL_OK) {
-        fprintf(stderr, "sslrl-train: --lead %g: want 0, or %g-%g m/s for a moving-ball experiment\n", o->lead,
-                SSLRL_LEAD_SPEED_MIN, SSLRL_LEAD_SPEED_MAX);
-        return -1;
-    }
+    sslrl_experiment_set_lead(&t->e, o->lead); /* checked by parse_args() */
     if (make_agent(t) != 0)
         return -1;
     if (o->select_n > 0 && sslrl_mlp_clone(t->net, &t->best) != SSLRL_OK) {
@@ -737,7 +749,6 @@ static int setup(trainer *t)
         fprintf(stderr, "sslrl-train: out of memory\n");
         return -1;
     }
-    t->incumbent_cost = -1;
     for (long w = 0; w < o->threads; w++) {
         int rc = sslrl_skill_create(&t->e, &t->p, t->net, o->gamma, &t->workers[w]);
         if (rc != SSLRL_OK) {
@@ -871,9 +882,9 @@ static int train_round(trainer *t, long ep)
     long steps;
     const char *outcome;
     double cost;
-    if (o->search > 0) { /* a step of the parameters, kept if the search episodes cost no more */
-        if (t->incumbent_cost < 0 &&
-            (t->incumbent_cost = search_cost(t->workers, (int)o->threads, t->net, o->seed, o->search)) < 0) {
+    if (o->search > 0) { /* a step of the parameters, kept if it costs no more on the round's episodes */
+        const long kept = search_cost(t->workers, (int)o->threads, t->net, o->seed, ep, o->search);
+        if (kept < 0) {
             fprintf(stderr, "sslrl-train: round %ld failed\n", ep + 1);
             return -1;
         }
@@ -882,13 +893,12 @@ static int train_round(trainer *t, long ep)
         double *prm = sslrl_mlp_params(t->net);
         for (size_t i = 0; i < sslrl_mlp_n_params(t->net); i++)
             prm[i] += o->sigma * sslrl_rng_normal(&r);
-        steps = search_cost(t->workers, (int)o->threads, t->net, o->seed, o->search);
+        steps = search_cost(t->workers, (int)o->threads, t->net, o->seed, ep, o->search);
         if (steps < 0) {
             fprintf(stderr, "sslrl-train: round %ld failed\n", ep + 1);
             return -1;
         }
-        if (steps <= t->incumbent_cost) {
-            t->incumbent_cost = steps;
+        if (steps <= kept) {
             sslrl_mlp_copy_params(t->incumbent, t->net);
             outcome = "kept";
         } else {

@@ -133,10 +133,13 @@ void sslrl_experiment_state_vars(const sslrl_experiment *e, const sslrl_world_pa
  * as they are; with velocity_inputs instead the robot's velocity in the
  * same frame, its turning rate, then (moving ball) the ball's velocity;
  * writes e->n_features doubles. With a lead speed u (moving ball), the
- * ball's place in all of them is where it will be after the time tau the
- * robot needs at u to reach it there: its rolling path under
- * p->ball_decel, tau = (distance robot - ball at tau, less the robot's
- * front distance) / u, found by five fixed-point steps from tau = 0. */
+ * ball's place in all of them is moved along its rolling path (constant
+ * deceleration p->ball_decel, stopping at rest; walls, the field's edge
+ * and an SSL ball's sliding ignored) by the time tau a robot at u needs to
+ * reach it: tau_0 = 0, tau_{i+1} = (distance robot - ball at tau_i, less
+ * the robot's front distance) / u, five steps. The steps need not have
+ * converged (a ball running away from or straight at the robot); the
+ * shipped speeds were chosen with exactly these five. */
 void sslrl_experiment_features(const sslrl_experiment *e, const sslrl_world_params *p,
                                const sslrl_state *s, double *x);
 

@@ -94,7 +94,8 @@ typedef struct sslrl_decision {
 
 /* Creates a skill for experiment e (copied) on world parameters p with a
  * copy of net m (whose input count must be e->n_features; SSLRL_EMISMATCH
- * otherwise). gamma in (0, 1]. Returns SSLRL_OK and *out, SSLRL_EINVAL,
+ * otherwise). gamma in (0, 1]; e->lead_speed one that
+ * sslrl_experiment_set_lead() accepts. Returns SSLRL_OK and *out, SSLRL_EINVAL,
  * SSLRL_EMISMATCH or SSLRL_ENOMEM. */
 int sslrl_skill_create(const sslrl_experiment *e, const sslrl_world_params *p,
                        const sslrl_mlp *m, double gamma, sslrl_skill **out);

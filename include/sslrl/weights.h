@@ -108,8 +108,9 @@ int sslrl_weights_experiment(const sslrl_weights_meta *meta, sslrl_experiment *o
  * SSLRL_EINVAL what load would refuse: experiment out of 1..6, a net whose
  * input count is not the experiment's n_features, a non-finite world or
  * training value, an unknown defense shape, a negative count, a
- * calibration that sslrl_value_calibration_check() refuses. Always writes
- * the current version. Returns
+ * calibration that sslrl_value_calibration_check() refuses, a lead speed
+ * that sslrl_experiment_set_lead() refuses. Always writes the current
+ * version. Returns
  * SSLRL_OK, SSLRL_EINVAL, SSLRL_ENOMEM or SSLRL_EIO. */
 int sslrl_weights_save(const char *path, const sslrl_mlp *m, const sslrl_weights_meta *meta);
 
@@ -128,9 +129,11 @@ int sslrl_weights_save(const char *path, const sslrl_mlp *m, const sslrl_weights
  * bounds (sslrl_world_params_validate(), whose reason the message
  * carries), the training record's rates and counts, the normalisation
  * (|offset| <= 1e6, 1e-6 <= |scale| <= 1e6) and the net's parameters
- * (|p| <= 1e6) and the calibration (sslrl_value_calibration_check());
- * any of these is SSLRL_EFORMAT. Versions 3 and 4 load; a version 3 file
- * has no calibration (meta->calib.n = 0). The file is opened without
+ * (|p| <= 1e6), the calibration (sslrl_value_calibration_check()) and
+ * the lead speed (sslrl_experiment_set_lead()); any of these is
+ * SSLRL_EFORMAT. Versions 3, 4 and 5 load; a version 3 or 4 file has no
+ * lead speed (meta->lead_speed = 0), a version 3 file no calibration
+ * (meta->calib.n = 0). The file is opened without
  * blocking (O_NONBLOCK): a FIFO, a device or a directory is refused
  * (SSLRL_EIO, "not a regular file") without waiting for a writer. */
 int sslrl_weights_load(const char *path, int expect_experiment, int max_batch,
