@@ -1276,6 +1276,22 @@ static void test_file_tools(void **state)
     const int sizes2[] = {nf(2), 8, 1};
     m = make_net(3, sizes2, 9);
     assert_int_equal(sslrl_weights_save(f->path, m, &meta), SSLRL_OK);
+    /* a calibrated version-4 file keeps its calibration through the upgrade */
+    uint8_t *c5 = read_all(f->path, &len);
+    uint8_t *c4 = malloc(len);
+    assert_non_null(c4);
+    memcpy(c4, c5, len - 12);
+    put_u32_at(c4, OFF_VERSION, 4);
+    sslrl_test_fix_crc(c4, len - 8);
+    write_all(f->path, c4, len - 8);
+    snprintf(cmd, sizeof cmd, "tools/weights-upgrade %s > /dev/null", f->path);
+    assert_int_equal(system(cmd), 0);
+    up = read_all(f->path, &len2);
+    assert_int_equal(len2, len);
+    assert_memory_equal(up, c5, len);
+    free(up);
+    free(c4);
+    free(c5);
     snprintf(cmd, sizeof cmd, "tools/weights-set %s lead_speed=1.5 > /dev/null", f->path);
     assert_int_equal(system(cmd), 0);
     assert_int_equal(sslrl_weights_load(f->path, 2, 1, &back, &got, NULL, 0), SSLRL_OK);
