@@ -283,6 +283,16 @@ static void put_u32_at(uint8_t *b, size_t off, uint32_t v)
         b[off + (size_t)i] = (uint8_t)(v >> (8 * i));
 }
 
+/* Writes the first n bytes of b to path as a file of format version
+ * `version`: its version field set and its checksum over n - 4 bytes
+ * (an older version is a newer file cut short before its checksum). */
+static void write_as_version(const char *path, uint8_t *b, size_t n, uint32_t version)
+{
+    put_u32_at(b, OFF_VERSION, version);
+    sslrl_test_fix_crc(b, n);
+    write_all(path, b, n);
+}
+
 static void put_f64_at(uint8_t *b, size_t off, double d)
 {
     uint64_t v;
@@ -709,10 +719,7 @@ static void test_version_3_loads(void **state)
     sslrl_weights_meta meta4, meta3;
     assert_int_equal(sslrl_weights_load(f->path, 3, 1, &m4, &meta4, NULL, 0), SSLRL_OK);
     const size_t len4 = len - 8;
-    put_u32_at(b, OFF_VERSION, 4);
-    memmove(b + len4 - 4, b + len - 4, 4);
-    sslrl_test_fix_crc(b, len4);
-    write_all(f->path, b, len4);
+    write_as_version(f->path, b, len4, 4);
     memset(&meta3, 0x5A, sizeof meta3);
     assert_int_equal(sslrl_weights_load(f->path, 3, 1, &m3, &meta3, NULL, 0), SSLRL_OK);
     assert_true(meta3.lead_speed == 0);
@@ -721,19 +728,14 @@ static void test_version_3_loads(void **state)
     m3 = NULL;
     len = len4;
     const size_t len3 = len - 16;
-    put_u32_at(b, OFF_VERSION, 3);
-    memmove(b + len3 - 4, b + len - 4, 4);
-    sslrl_test_fix_crc(b, len3);
-    write_all(f->path, b, len3);
+    write_as_version(f->path, b, len3, 3);
     memset(&meta3, 0x5A, sizeof meta3);
     assert_int_equal(sslrl_weights_load(f->path, 3, 1, &m3, &meta3, NULL, 0), SSLRL_OK);
     assert_int_equal(meta3.calib.n, 0);
     assert_meta_equal(&meta4, &meta3);
     assert_memory_equal(sslrl_mlp_params(m4), sslrl_mlp_params(m3),
                         sslrl_mlp_n_params(m4) * sizeof(double));
-    put_u32_at(b, OFF_VERSION, 4);
-    sslrl_test_fix_crc(b, len3);
-    write_all(f->path, b, len3);
+    write_as_version(f->path, b, len3, 4);
     expect_load(f->path, 3, SSLRL_EFORMAT, "knots");
     sslrl_mlp_destroy(m3);
     sslrl_mlp_destroy(m4);
@@ -1209,9 +1211,7 @@ static void test_file_tools(void **state)
         const size_t body = version == 2 ? BODY_LEN : 0, n = len - 8 - (version < 4 ? 16 : 0) - body;
         memcpy(old, v5, OFF_BODY);
         memcpy(old + OFF_BODY, v5 + OFF_BODY + body, n - OFF_BODY);
-        put_u32_at(old, OFF_VERSION, version);
-        sslrl_test_fix_crc(old, n);
-        write_all(f->path, old, n);
+        write_as_version(f->path, old, n, version);
         assert_int_equal(system(cmd), 0);
         size_t len2;
         uint8_t *up = read_all(f->path, &len2);
@@ -1281,9 +1281,7 @@ static void test_file_tools(void **state)
     uint8_t *c4 = malloc(len);
     assert_non_null(c4);
     memcpy(c4, c5, len - 12);
-    put_u32_at(c4, OFF_VERSION, 4);
-    sslrl_test_fix_crc(c4, len - 8);
-    write_all(f->path, c4, len - 8);
+    write_as_version(f->path, c4, len - 8, 4);
     snprintf(cmd, sizeof cmd, "tools/weights-upgrade %s > /dev/null", f->path);
     assert_int_equal(system(cmd), 0);
     up = read_all(f->path, &len2);
@@ -1303,10 +1301,7 @@ static void test_file_tools(void **state)
     assert_meta_equal(&meta, &got);
     sslrl_mlp_destroy(back);
     b = read_all(f->path, &len);
-    put_u32_at(b, OFF_VERSION, 4);
-    memmove(b + len - 12, b + len - 4, 4);
-    sslrl_test_fix_crc(b, len - 8);
-    write_all(f->path, b, len - 8);
+    write_as_version(f->path, b, len - 8, 4);
     snprintf(cmd, sizeof cmd, "tools/weights-set %s lead_speed=1 2> /dev/null", f->path);
     rc = system(cmd);
     assert_true(WIFEXITED(rc) && WEXITSTATUS(rc) == 2);

@@ -1,5 +1,6 @@
 /* Calibration of predicted against realised cost-to-go (calib.h). */
 #include "calib.h"
+#include "tool_common.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -29,25 +30,10 @@ static int grow(calib *c, size_t need)
     size_t cap = c->cap ? c->cap : 4096;
     while (cap < need)
         cap *= 2;
-    double *p = realloc(c->pred, cap * sizeof *p);
-    if (p)
-        c->pred = p;
-    double *r = p ? realloc(c->real, cap * sizeof *r) : NULL;
-    if (r)
-        c->real = r;
-    long *e = r ? realloc(c->episode, cap * sizeof *e) : NULL;
-    if (e)
-        c->episode = e;
-    int *s = e ? realloc(c->step, cap * sizeof *s) : NULL;
-    if (s)
-        c->step = s;
-    int *l = s ? realloc(c->left, cap * sizeof *l) : NULL;
-    if (l)
-        c->left = l;
-    unsigned char *g = l ? realloc(c->goal, cap * sizeof *g) : NULL;
-    if (!g)
+    if (tool_resize(&c->pred, cap * sizeof *c->pred) || tool_resize(&c->real, cap * sizeof *c->real) ||
+        tool_resize(&c->episode, cap * sizeof *c->episode) || tool_resize(&c->step, cap * sizeof *c->step) ||
+        tool_resize(&c->left, cap * sizeof *c->left) || tool_resize(&c->goal, cap * sizeof *c->goal))
         return -1;
-    c->goal = g;
     c->cap = cap;
     return 0;
 }

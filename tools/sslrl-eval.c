@@ -213,15 +213,11 @@ static void keep_value(void *user, const sslrl_state *s, const sslrl_decision *d
     policy *pl = user;
     if (pl->n_values == pl->cap_values) {
         int cap = pl->cap_values ? 2 * pl->cap_values : 256;
-        double *v = realloc(pl->values, sizeof(double) * (size_t)cap);
-        if (v)
-            pl->values = v;
-        double *c = v ? realloc(pl->costs, sizeof(double) * (size_t)cap) : NULL;
-        if (!c) {
+        if (tool_resize(&pl->values, sizeof(double) * (size_t)cap) ||
+            tool_resize(&pl->costs, sizeof(double) * (size_t)cap)) {
             pl->oom = 1;
             return;
         }
-        pl->costs = c;
         pl->cap_values = cap;
     }
     if (pl->n_values == 0)

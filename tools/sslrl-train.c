@@ -94,25 +94,42 @@ typedef struct {
     const sslrl_world_params *p;
 } dataset;
 
+/* Room for `need` examples. Returns 0 or -1 (out of memory; d as it was,
+ * some arrays larger). */
+static int ds_reserve(dataset *d, long need)
+{
+    if (need <= d->cap)
+        return 0;
+    int cap = d->cap ? d->cap : 1024;
+    while (cap < need)
+        cap *= 2;
+    if (tool_resize(&d->X, sizeof(double) * (size_t)cap * (size_t)d->nf) ||
+        tool_resize(&d->t, sizeof(double) * (size_t)cap) || tool_resize(&d->s, sizeof(sslrl_state) * (size_t)cap))
+        return -1;
+    d->cap = cap;
+    return 0;
+}
+
 static int ds_push(dataset *d, const sslrl_state *s, double t)
 {
-    if (d->n == d->cap) {
-        int cap = d->cap ? 2 * d->cap : 1024;
-        double *X = realloc(d->X, sizeof(double) * (size_t)cap * (size_t)d->nf);
-        if (X)
-            d->X = X;
-        double *T = X ? realloc(d->t, sizeof(double) * (size_t)cap) : NULL;
-        if (T)
-            d->t = T;
-        sslrl_state *S = T ? realloc(d->s, sizeof(sslrl_state) * (size_t)cap) : NULL;
-        if (!S)
-            return -1;
-        d->s = S;
-        d->cap = cap;
-    }
+    if (ds_reserve(d, (long)d->n + 1) != 0)
+        return -1;
     sslrl_experiment_features(d->e, d->p, s, &d->X[(size_t)d->n * (size_t)d->nf]);
     d->s[d->n] = *s;
     d->t[d->n++] = t;
+    return 0;
+}
+
+/* Appends src's examples (the same experiment) to d. Returns 0 or -1. */
+static int ds_append(dataset *d, const dataset *src)
+{
+    if (ds_reserve(d, (long)d->n + src->n) != 0)
+        return -1;
+    size_t nf = (size_t)d->nf, n = (size_t)src->n;
+    memcpy(&d->X[(size_t)d->n * nf], src->X, sizeof(double) * n * nf);
+    memcpy(&d->t[d->n], src->t, sizeof(double) * n);
+    memcpy(&d->s[d->n], src->s, sizeof(sslrl_state) * n);
+    d->n += src->n;
     return 0;
 }
 
@@ -292,14 +309,6 @@ static int sweep(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, dat
 
 /* ---- Monte-Carlo targets (--mc) --------------------------------------------------- */
 
-/* States a worker's greedy episodes passed through, each with the cost that
- * followed it. */
-typedef struct {
-    sslrl_state *s;
-    double *t;             /* the lookahead's value at the state, then its target */
-    long n, cap;
-} path_buf;
-
 typedef struct {
     const sslrl_experiment *e;
     const sslrl_world_params *p;
@@ -307,26 +316,8 @@ typedef struct {
     long round, per_round;
     double gamma, lambda;
     int branches;
-    path_buf buf[16];
+    dataset buf[16];       /* each worker's states; t: the lookahead's value, then the target */
 } mc_round;
-
-static int path_push(path_buf *b, const sslrl_state *s, double v)
-{
-    if (b->n == b->cap) {
-        long cap = b->cap ? 2 * b->cap : 4096;
-        sslrl_state *S = realloc(b->s, sizeof(sslrl_state) * (size_t)cap);
-        if (S)
-            b->s = S;
-        double *T = S ? realloc(b->t, sizeof(double) * (size_t)cap) : NULL;
-        if (!T)
-            return SSLRL_ENOMEM;
-        b->t = T;
-        b->cap = cap;
-    }
-    b->s[b->n] = *s;
-    b->t[b->n++] = v;
-    return SSLRL_OK;
-}
 
 /* Plays the greedy policy from s to the end, every state into b with the
  * cost that followed it: the value the lookahead's q of the action taken
@@ -334,13 +325,14 @@ static int path_push(path_buf *b, const sslrl_state *s, double v)
  * every decision after the state's, discounted), or with lambda < 1 the
  * lambda-return over the lookahead's values along the way. A target is at
  * most 1, the sigmoid's range: a failure after many steps is a failure. */
-static int play_greedy(sslrl_skill *k, const mc_round *m, path_buf *b, sslrl_state s)
+static int play_greedy(sslrl_skill *k, const mc_round *m, dataset *b, sslrl_state s)
 {
     const long first = b->n;
     int rc = SSLRL_OK;
     while (rc == SSLRL_OK && s.outcome == SSLRL_OUTCOME_NONE) {
         sslrl_decision dec;
-        if ((rc = sslrl_skill_decide(k, &s, &dec)) == SSLRL_OK && (rc = path_push(b, &s, dec.value)) == SSLRL_OK)
+        if ((rc = sslrl_skill_decide(k, &s, &dec)) == SSLRL_OK &&
+            (rc = ds_push(b, &s, dec.value) == 0 ? SSLRL_OK : SSLRL_ENOMEM) == SSLRL_OK)
             rc = sslrl_skill_transition(k, &s, dec.action, &s);
     }
     if (rc != SSLRL_OK)
@@ -367,7 +359,7 @@ static int play_greedy(sslrl_skill *k, const mc_round *m, path_buf *b, sslrl_sta
 static int mc_item(void *ctx, sslrl_skill *k, int w, long i)
 {
     mc_round *m = ctx;
-    path_buf *b = &m->buf[w];
+    dataset *b = &m->buf[w];
     const uint64_t j = (uint64_t)(m->round * m->per_round + i);
     sslrl_rng r;
     sslrl_rng_seed(&r, tool_train_seed(m->seed ^ 0x4D43534Dull, j));
@@ -402,9 +394,10 @@ static int mc_play(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, m
         m->buf[w].n = 0;
     int rc = parallel_for(workers, n_workers, net, m->per_round, mc_item, m);
     *states = 0;
-    for (int w = 0; w < n_workers && rc == SSLRL_OK; w++)
-        for (long q = 0; q < m->buf[w].n && rc == SSLRL_OK; q++, ++*states)
-            rc = ds_push(d, &m->buf[w].s[q], m->buf[w].t[q]) == 0 ? SSLRL_OK : SSLRL_ENOMEM;
+    for (int w = 0; w < n_workers && rc == SSLRL_OK; w++) {
+        rc = ds_append(d, &m->buf[w]) == 0 ? SSLRL_OK : SSLRL_ENOMEM;
+        *states += m->buf[w].n;
+    }
     return rc;
 }
 
@@ -449,63 +442,56 @@ static int warm_start(sslrl_mlp *net, const char *path)
     return 0;
 }
 
-/* Goals of the greedy policy on the first n validation episodes, over the
- * workers. */
+/* Greedy episodes over the workers, summed as integers (the same sum in
+ * any order and at any thread count): episode i has seed first_seed + i
+ * (validation) or tool_train_seed(salted seed, first + i) (--search's
+ * training episodes), and counts 1 for a goal (goals) or its cost in
+ * hundredths (a decision after the first 1, a failure 100). */
 typedef struct {
-    int goals[16];
-} validation;
-
-static int validation_item(void *ctx, sslrl_skill *k, int w, long i)
-{
-    validation *v = ctx;
-    sslrl_state f;
-    int steps;
-    int rc = sslrl_skill_play(k, TOOL_VALIDATION_SEED_BASE + (uint64_t)i, 0, NULL, NULL, NULL, &f, &steps);
-    v->goals[w] += f.outcome == SSLRL_OUTCOME_GOAL;
-    return rc;
-}
-
-static int validation_goals(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, long n)
-{
-    validation v = {{0}};
-    if (parallel_for(workers, n_workers, net, n, validation_item, &v) != SSLRL_OK)
-        return -1;
-    int goals = 0;
-    for (int w = 0; w < n_workers; w++)
-        goals += v.goals[w];
-    return goals;
-}
-
-/* --search: the greedy policy's total cost on round r's K search episodes, in
- * hundredths (a decision after the first 1, a failure 100: integers, so
- * the sum is the same in any order and at any thread count). */
-typedef struct {
-    uint64_t seed;
+    int cost;              /* 0: goals, 1: cost in hundredths */
+    uint64_t first_seed;   /* validation */
+    uint64_t seed;         /* --search: tool_train_seed(seed ^ salt, first + i) */
     long first;
-    long cost[16];
-} search_score;
+    long sum[16];
+} tally;
 
-static int search_item(void *ctx, sslrl_skill *k, int w, long i)
+static int tally_item(void *ctx, sslrl_skill *k, int w, long i)
 {
-    search_score *sc = ctx;
+    tally *ty = ctx;
+    uint64_t seed = ty->cost ? tool_train_seed(ty->seed ^ 0x53524348ull, (uint64_t)(ty->first + i))
+                             : ty->first_seed + (uint64_t)i;
     sslrl_state f;
     int steps;
-    int rc = sslrl_skill_play(k, tool_train_seed(sc->seed ^ 0x53524348ull, (uint64_t)(sc->first + i)), 0, NULL, NULL, NULL, &f,
-                              &steps);
-    sc->cost[w] += (steps > 0 ? steps - 1 : 0) + (f.outcome == SSLRL_OUTCOME_GOAL ? 0 : 100);
+    int rc = sslrl_skill_play(k, seed, 0, NULL, NULL, NULL, &f, &steps);
+    const int goal = f.outcome == SSLRL_OUTCOME_GOAL;
+    ty->sum[w] += ty->cost ? (steps > 0 ? steps - 1 : 0) + (goal ? 0 : 100) : goal;
     return rc;
 }
 
-static long search_cost(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, uint64_t seed, long r,
-                        long k)
+/* n episodes of *ty over the workers: the sum, or -1 on an error. */
+static long tally_play(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, tally *ty, long n)
 {
-    search_score sc = {seed, r * k, {0}};
-    if (parallel_for(workers, n_workers, net, k, search_item, &sc) != SSLRL_OK)
+    if (parallel_for(workers, n_workers, net, n, tally_item, ty) != SSLRL_OK)
         return -1;
     long total = 0;
     for (int w = 0; w < n_workers; w++)
-        total += sc.cost[w];
+        total += ty->sum[w];
     return total;
+}
+
+/* Goals of the greedy policy on the first n validation episodes. */
+static int validation_goals(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, long n)
+{
+    tally ty = {.first_seed = TOOL_VALIDATION_SEED_BASE};
+    return (int)tally_play(workers, n_workers, net, &ty, n);
+}
+
+/* --search: the greedy policy's cost on round r's k training episodes. */
+static long search_cost(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, uint64_t seed, long r,
+                        long k)
+{
+    tally ty = {.cost = 1, .seed = seed, .first = r * k};
+    return tally_play(workers, n_workers, net, &ty, k);
 }
 
 static int parse_hidden(const char *arg, int *sizes, int *n)
@@ -771,6 +757,8 @@ static int setup(trainer *t)
     t->ds = (dataset){.nf = t->e.n_features, .e = &t->e, .p = &t->p};
     t->mc = (mc_round){.e = &t->e, .p = &t->p, .seed = o->seed, .per_round = o->mc, .gamma = o->gamma,
                      .lambda = o->lambda, .branches = (int)o->branches};
+    for (int w = 0; w < 16; w++) /* empty sets of the same experiment */
+        t->mc.buf[w] = t->ds;
     t->t0 = tool_now();
     if (!o->quiet)
         fprintf(stderr, "sslrl-train: experiment %ld, %ld episodes, seed %llu, %d actions\n", o->exp_id,
@@ -997,6 +985,7 @@ static void teardown(trainer *t)
     sslrl_mlp_destroy(t->best);
     sslrl_mlp_destroy(t->incumbent);
     for (int w = 0; w < 16; w++) {
+        free(t->mc.buf[w].X);
         free(t->mc.buf[w].s);
         free(t->mc.buf[w].t);
     }

@@ -70,6 +70,20 @@ static inline void tool_wilson(int k, int n, double *lo, double *hi)
     *hi = c + h > 1 ? 1 : c + h;
 }
 
+/* Resizes the array whose pointer is at pp (a `T **`) to `bytes`: 0, or
+ * -1 with the old array kept where realloc fails. Growing parallel arrays
+ * one after another leaves the grown ones valid, so a failure midway
+ * loses nothing. */
+static inline int tool_resize(void *pp, size_t bytes)
+{
+    void *old, *p;
+    memcpy(&old, pp, sizeof old);
+    if (!(p = realloc(old, bytes)))
+        return -1;
+    memcpy(pp, &p, sizeof p);
+    return 0;
+}
+
 static inline double tool_now(void)
 {
     struct timespec t;
