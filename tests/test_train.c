@@ -131,6 +131,21 @@ static void test_mc_same_file(void **st)
     assert_int_equal(run("grep '^ep' %s/s1.log | awk '{print $3, $4, $5}' > %s/s1.cut && "
                          "grep '^ep' %s/s2.log | awk '{print $3, $4, $5}' > %s/s2.cut && cmp -s %s/s1.cut %s/s2.cut",
                          dir, dir, dir, dir, dir, dir), 0);
+    /* --improve from the same net: the probes' rollouts are spread over the
+     * threads and read back in episode order; its training moves the net */
+    const char *imp = "-e 2 --gamma 1 --improve 2 --probes 2 --candidates 4 --anchors 2 --epochs 5 --lr 1e-3 "
+                      "--tests 0 -n 1 --init weights/divb-ssl/exp2.sslrlw --world weights/divb-ssl/exp2.sslrlw";
+    assert_int_equal(run("%s/sslrl-train %s --seed 5 -o %s/i2.sslrlw 2>%s/i2.log", bin, imp, dir, dir), 0);
+    assert_int_equal(run("%s/sslrl-train %s --seed 5 --threads 1 -q -o %s/i1.sslrlw 2>/dev/null", bin, imp, dir), 0);
+    assert_int_equal(run("%s/sslrl-train %s --seed 6 -q -o %s/i3.sslrlw 2>/dev/null", bin, imp, dir), 0);
+    assert_int_equal(run("cmp -s %s/i1.sslrlw %s/i2.sslrlw", dir, dir), 0);
+    assert_int_not_equal(run("cmp -s %s/i1.sslrlw %s/i3.sslrlw", dir, dir), 0);
+    assert_int_equal(run("grep -q '4 states probed, [1-4] reordered' %s/i2.log", dir), 0);
+    assert_int_equal(run("%s/sslrl-train %s --epochs 0 --seed 5 -q -o %s/i0.sslrlw 2>/dev/null", bin, imp, dir), 0);
+    assert_int_equal(run("%s/sslrl-eval -q -n 1 --calibration-csv %s/i0.csv %s/i0.sslrlw >/dev/null && "
+                         "%s/sslrl-eval -q -n 1 --calibration-csv %s/i1.csv %s/i1.sslrlw >/dev/null",
+                         bin, dir, dir, bin, dir, dir), 0);
+    assert_int_not_equal(run("cmp -s %s/i0.csv %s/i1.csv", dir, dir), 0);
     /* trained in the world another file records: the same world bytes */
     assert_int_equal(run("%s/sslrl-train -e 2 -n 1 --epochs 0 --tests 0 -q --field divb --robot ssl -o %s/w.sslrlw "
                          "2>/dev/null", bin, dir), 0);
@@ -149,6 +164,9 @@ static void test_bad_arguments_and_files(void **st)
     assert_int_equal(run("%s/sslrl-train -e 1 --mc 2 --guide 0.5 2>/dev/null", bin), 2);
     assert_int_equal(run("%s/sslrl-train -e 1 --lambda 1.5 2>/dev/null", bin), 2);
     assert_int_equal(run("%s/sslrl-train -e 1 --search 5 --mc 2 2>/dev/null", bin), 2);
+    assert_int_equal(run("%s/sslrl-train -e 1 --improve 2 --sample 10 2>/dev/null", bin), 2);
+    assert_int_equal(run("%s/sslrl-train -e 1 --improve 2 --candidates 1 2>/dev/null", bin), 2);
+    assert_int_equal(run("%s/sslrl-train -e 1 --improve 2 --fail-probes 33 2>/dev/null", bin), 2);
     assert_int_equal(run("%s/sslrl-train -e 1 -n 1 --lead 1 -q -o %s/x.sslrlw 2>%s/err.txt", bin, dir, dir), 2);
     assert_int_equal(run("grep -q 'moving-ball' %s/err.txt", dir), 0);
     assert_int_equal(run("%s/sslrl-train -e 1 -n 1 -q --world %s/none.sslrlw 2>%s/err.txt", bin, dir, dir), 1);

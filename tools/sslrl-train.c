@@ -58,7 +58,25 @@ static void usage(FILE *f)
             "                       training episodes is no higher than the kept net's on the\n"
             "                       same K (new ones every round; default 0)\n"
             "      --sigma S        --search's step (default 0.001)\n"
-            "      --threads N      threads for the sweeps, --mc, --search and --select (default 2)\n"
+            "      --improve N      rollout policy improvement instead of value targets: every\n"
+            "                       round, N greedy episodes from training starts; at --probes\n"
+            "                       of each one's states the lookahead's --candidates best\n"
+            "                       actions are each taken and followed by the greedy policy to\n"
+            "                       the end (their exact costs); where the lookahead ranks a\n"
+            "                       costlier action within --margin of the cheapest or above it,\n"
+            "                       their next states' targets move apart to the margin; the\n"
+            "                       other candidates and --anchors random next states keep\n"
+            "                       their values. The round trains on that set alone\n"
+            "                       (default 0)\n"
+            "      --candidates K   --improve: actions compared (2-32, default 8)\n"
+            "      --probes P       --improve: states probed an episode (0-32, default 4)\n"
+            "      --fail-probes F  --improve: states probed a failed episode (0-32, default P)\n"
+            "      --min-gain G     --improve: reorder only where an action gains at least G\n"
+            "                       over the lookahead's choice (default 0: any half step)\n"
+            "      --anchors A      --improve: random next states kept a probe (0-64, default 16)\n"
+            "      --margin M       --improve: the q gap to make (default 0.005)\n"
+            "      --threads N      threads for the sweeps, --mc, --search, --improve and --select\n"
+            "                       (default 2)\n"
             "      --sample N       add N states drawn around the ball (a third anywhere 0.11-2 m\n"
             "                       away, a third within 0.4 m, a third behind it roughly aimed)\n"
             "                       to the training set for good; the sweeps keep their targets\n"
@@ -79,7 +97,9 @@ static void usage(FILE *f)
             "  -o, --out FILE       weights file (default weights/expN.sslrlw)\n"
             "  -q, --quiet          no per-episode progress\n"
             "The file records the world, the lead and the TD options above; not --mc, --branches,\n"
-            "--lambda, --search, --sigma or --world (keep the command). Under --mc the log's\n"
+            "--lambda, --search, --sigma, --improve and its options or --world (keep the\n"
+            "command). Under --improve the log's \"steps\" are the round's reordered states and\n"
+            "\"cost\" their mean gain. Under --mc the log's\n"
             "and curve's \"steps\" are the round's states and its outcome \"mc\"; under --search\n"
             "\"steps\" is the candidate's cost in hundredths and the outcome \"kept\" or \"undone\".\n");
 }
@@ -316,6 +336,12 @@ typedef struct {
     long round, per_round;
     double gamma, lambda;
     int branches;
+    int candidates, anchors, probes, fail_probes; /* --improve: actions compared by rollouts,
+                                         actions kept as they are, probed states an episode
+                                         (a failed one) */
+    double margin, min_gain;
+    long probed[16], reordered[16]; /* --improve: each worker's probed states, and those reordered */
+    double gain[16];       /* --improve: their summed cost gain (the policy's over the best's) */
     dataset buf[16];       /* each worker's states; t: the lookahead's value, then the target */
 } mc_round;
 
@@ -398,6 +424,201 @@ static int mc_play(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, m
         rc = ds_append(d, &m->buf[w]) == 0 ? SSLRL_OK : SSLRL_ENOMEM;
         *states += m->buf[w].n;
     }
+    return rc;
+}
+
+/* ---- rollout policy improvement (--improve) --------------------------------------- */
+
+enum { MAX_CANDIDATES = 32, MAX_ANCHORS = 64, MAX_PROBES = 32 };
+
+/* The cost of the greedy policy from s to the episode's end: a step's cost
+ * a decision plus the terminal cost (0 decisions from a terminal state). */
+static int greedy_cost(sslrl_skill *k, sslrl_state s, double *cost)
+{
+    const double step = sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
+    double c = 0;
+    int rc = SSLRL_OK;
+    while (rc == SSLRL_OK && s.outcome == SSLRL_OUTCOME_NONE) {
+        sslrl_decision dec;
+        if ((rc = sslrl_skill_decide(k, &s, &dec)) == SSLRL_OK)
+            rc = sslrl_skill_transition(k, &s, dec.action, &s);
+        c += step;
+    }
+    *cost = c + sslrl_experiment_cost((sslrl_outcome)s.outcome);
+    return rc;
+}
+
+typedef struct {
+    int a;
+    double q;          /* the lookahead's q */
+    double r;          /* the exact cost of the action, then the greedy policy */
+    double v, target;  /* the net's value of the next state, and its target */
+    int trainable;     /* q is the net's: a live next state the shield and the kick check left alone */
+    sslrl_state next;
+} candidate;
+
+/* The net's value of a live next state, and whether the lookahead's q_a
+ * is made of it (else the shield, the kick check or the terminal cost set q_a). */
+static void net_value(sslrl_skill *k, const mc_round *m, candidate *c)
+{
+    c->trainable = 0;
+    c->v = c->target = 0;
+    if (c->next.outcome != SSLRL_OUTCOME_NONE)
+        return;
+    double x[SSLRL_MAX_FEATURES];
+    sslrl_experiment_features(m->e, m->p, &c->next, x);
+    sslrl_mlp_forward(sslrl_skill_mlp(k), x, &c->v);
+    const double step = m->e->hold * sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
+    c->trainable = fabs(c->q - (step + m->gamma * c->v)) < 1e-9;
+    c->target = c->v;
+}
+
+/* Targets that order the candidates as their exact costs do: when an
+ * action costs less (by more than half a step) than others that the
+ * lookahead ranks within the margin of it or above it, its next state's
+ * target moves down and theirs up, to the margin's two sides of the middle
+ * (only trainable ones move), if it gains at least m->min_gain over the
+ * lookahead's choice. The others keep their values. Returns 1 when
+ * something moved. */
+static int order_targets(const mc_round *m, candidate *c, int n)
+{
+    const double tol = 0.5 * sslrl_experiment_cost(SSLRL_OUTCOME_NONE), mg = m->margin;
+    const double step = m->e->hold * sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
+    int best = 0;
+    for (int i = 1; i < n; i++)
+        if (c[i].r < c[best].r - tol)
+            best = i;
+    if (c[0].r - c[best].r < m->min_gain)
+        return 0;
+    const double qs = c[best].q;
+    double qb = INFINITY;
+    int live_bad = 0;
+    for (int i = 0; i < n; i++)
+        if (c[i].r > c[best].r + tol && c[i].q < qs + mg) {
+            qb = c[i].q < qb ? c[i].q : qb;
+            live_bad |= c[i].trainable;
+        }
+    if (qb == INFINITY || (!c[best].trainable && !live_bad))
+        return 0;
+    const double mid = c[best].trainable && live_bad ? 0.5 * (qs + qb)
+                       : c[best].trainable           ? qb - 0.5 * mg
+                                                     : qs + 0.5 * mg;
+    const double lo = (mid - 0.5 * mg - step) / m->gamma, hi = (mid + 0.5 * mg - step) / m->gamma;
+    if (c[best].trainable && c[best].target > lo)
+        c[best].target = lo;
+    for (int i = 0; i < n; i++)
+        if (c[i].trainable && c[i].r > c[best].r + tol && c[i].q < mid + 0.5 * mg && c[i].target < hi)
+            c[i].target = hi;
+    for (int i = 0; i < n; i++) /* inside the sigmoid's range */
+        c[i].target = c[i].target < 1e-3 ? 1e-3 : c[i].target > 1 - 1e-3 ? 1 - 1e-3 : c[i].target;
+    return 1;
+}
+
+/* A probed state: the lookahead's m->candidates best actions, each taken
+ * once and followed by the greedy policy to the end; their next states join
+ * the set with targets that order them as those exact costs do, and
+ * m->anchors random actions' next states with their values as they are. */
+static int probe(sslrl_skill *k, mc_round *m, int w, const sslrl_state *s, sslrl_rng *r)
+{
+    sslrl_decision dec;
+    int rc = sslrl_skill_decide(k, s, &dec);
+    if (rc != SSLRL_OK)
+        return rc;
+    const int n_act = m->e->n_actions;
+    const double *q = sslrl_skill_q(k);
+    const sslrl_state *nx = sslrl_skill_next_states(k);
+    candidate c[MAX_CANDIDATES + MAX_ANCHORS];
+    sslrl_state after[MAX_CANDIDATES];
+    int n = 0;
+    for (int a = 0; a < n_act; a++) { /* the best by q, in order (ties: the lower index) */
+        if (n == m->candidates && q[a] >= c[n - 1].q)
+            continue;
+        int j = n < m->candidates ? n++ : n - 1;
+        for (; j > 0 && c[j - 1].q > q[a]; j--)
+            c[j] = c[j - 1];
+        c[j] = (candidate){.a = a, .q = q[a], .next = nx[a]};
+    }
+    for (int i = 0; i < m->anchors; i++) {
+        int a = (int)sslrl_rng_below(r, (uint32_t)n_act);
+        c[n + i] = (candidate){.a = a, .q = q[a], .next = nx[a]};
+    }
+    /* the steps really taken, while the decision's next states are current */
+    for (int i = 0; i < n && rc == SSLRL_OK; i++)
+        rc = sslrl_skill_transition(k, s, c[i].a, &after[i]);
+    for (int i = 0; i < n + m->anchors; i++)
+        net_value(k, m, &c[i]);
+    for (int i = 0; i < n && rc == SSLRL_OK; i++) {
+        rc = greedy_cost(k, after[i], &c[i].r);
+        c[i].r += sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
+    }
+    if (rc != SSLRL_OK)
+        return rc;
+    m->probed[w]++;
+    if (order_targets(m, c, n)) {
+        m->reordered[w]++;
+        double rmin = c[0].r;
+        for (int i = 1; i < n; i++)
+            rmin = c[i].r < rmin ? c[i].r : rmin;
+        m->gain[w] += c[0].r - rmin;
+    }
+    for (int i = 0; i < n + m->anchors; i++)
+        if (c[i].trainable && ds_push(&m->buf[w], &c[i].next, c[i].target) != 0)
+            return SSLRL_ENOMEM;
+    return SSLRL_OK;
+}
+
+/* Episode i of an --improve round: a greedy episode from a training start of
+ * its own; m->probes of its states (m->fail_probes if it failed), drawn
+ * uniformly (reservoir), probed. */
+static int improve_item(void *ctx, sslrl_skill *k, int w, long i)
+{
+    mc_round *m = ctx;
+    const uint64_t j = (uint64_t)(m->round * m->per_round + i);
+    sslrl_rng r;
+    sslrl_rng_seed(&r, tool_train_seed(m->seed ^ 0x494D5052ull, j));
+    sslrl_state s, pick[MAX_PROBES];
+    int rc = sslrl_experiment_start(m->e, m->p, tool_train_seed(m->seed ^ 0x494D5053ull, j), &s);
+    long seen = 0;
+    const int want = m->probes > m->fail_probes ? m->probes : m->fail_probes;
+    while (rc == SSLRL_OK && s.outcome == SSLRL_OUTCOME_NONE) {
+        if (seen < want) {
+            pick[seen] = s;
+        } else {
+            uint32_t at = sslrl_rng_below(&r, (uint32_t)(seen + 1));
+            if (at < (uint32_t)want)
+                pick[at] = s;
+        }
+        seen++;
+        sslrl_decision dec;
+        if ((rc = sslrl_skill_decide(k, &s, &dec)) == SSLRL_OK)
+            rc = sslrl_skill_transition(k, &s, dec.action, &s);
+    }
+    /* shuffled, the reservoir's first picks are a uniform draw of their own */
+    const long kept = seen < want ? seen : want;
+    for (long p = kept - 1; p > 0; p--) {
+        long q = (long)sslrl_rng_below(&r, (uint32_t)(p + 1));
+        sslrl_state tmp = pick[p];
+        pick[p] = pick[q];
+        pick[q] = tmp;
+    }
+    const int n_probe = s.outcome == SSLRL_OUTCOME_GOAL ? m->probes : m->fail_probes;
+    for (long p = 0; p < seen && p < n_probe && rc == SSLRL_OK; p++)
+        rc = probe(k, m, w, &pick[p], &r);
+    return rc;
+}
+
+/* One round of --improve over the workers: the set is the round's examples,
+ * in episode order. */
+static int improve_play(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, mc_round *m, dataset *d)
+{
+    for (int w = 0; w < n_workers; w++) {
+        m->buf[w].n = 0;
+        m->probed[w] = m->reordered[w] = 0;
+        m->gain[w] = 0;
+    }
+    int rc = parallel_for(workers, n_workers, net, m->per_round, improve_item, m);
+    for (int w = 0; w < n_workers && rc == SSLRL_OK; w++)
+        rc = ds_append(d, &m->buf[w]) == 0 ? SSLRL_OK : SSLRL_ENOMEM;
     return rc;
 }
 
@@ -515,6 +736,8 @@ static int parse_hidden(const char *arg, int *sizes, int *n)
 
 typedef struct options {
     long exp_id, episodes, epochs, replay, tests, guide_episodes, sweeps, threads, n_sample, mc, branches, search;
+    long improve, candidates, anchors, probes, fail_probes;
+    double margin, min_gain;
     long select_n, select_every;
     uint64_t seed;
     double gamma, eps0, eps1, lr, init_value, guide0, l2, lambda, lead, sigma;
@@ -529,7 +752,7 @@ typedef struct options {
 /* Returns 0 to train, 1 after --help, 2 on a usage error (said why). */
 static int parse_args(int argc, char **argv, options *o)
 {
-    enum { O_HIDDEN = 256, O_GAMMA, O_EPS, O_EPSMIN, O_LR, O_EPOCHS, O_REPLAY, O_TESTS, O_CURVE, O_FIELD, O_INIT, O_GUIDE, O_GUIDE_EPS, O_SWEEPS, O_THREADS, O_SAMPLE, O_L2, O_SELECT, O_SELECT_EVERY, O_INIT_FROM, O_ROBOT, O_MC, O_LAMBDA, O_WORLD, O_BRANCHES, O_LEAD, O_SEARCH, O_SIGMA };
+    enum { O_HIDDEN = 256, O_GAMMA, O_EPS, O_EPSMIN, O_LR, O_EPOCHS, O_REPLAY, O_TESTS, O_CURVE, O_FIELD, O_INIT, O_GUIDE, O_GUIDE_EPS, O_SWEEPS, O_THREADS, O_SAMPLE, O_L2, O_SELECT, O_SELECT_EVERY, O_INIT_FROM, O_ROBOT, O_MC, O_LAMBDA, O_WORLD, O_BRANCHES, O_LEAD, O_SEARCH, O_SIGMA, O_IMPROVE, O_CANDIDATES, O_ANCHORS, O_PROBES, O_MARGIN, O_FAIL_PROBES, O_MIN_GAIN };
     static const struct option longopts[] = {
         {"experiment", required_argument, 0, 'e'}, {"episodes", required_argument, 0, 'n'},
         {"seed", required_argument, 0, 's'},       {"hidden", required_argument, 0, O_HIDDEN},
@@ -537,7 +760,7 @@ static int parse_args(int argc, char **argv, options *o)
         {"epsilon-min", required_argument, 0, O_EPSMIN}, {"lr", required_argument, 0, O_LR},
         {"epochs", required_argument, 0, O_EPOCHS}, {"replay", required_argument, 0, O_REPLAY},
         {"tests", required_argument, 0, O_TESTS},  {"curve", required_argument, 0, O_CURVE},
-        {"field", required_argument, 0, O_FIELD}, {"robot", required_argument, 0, O_ROBOT}, {"world", required_argument, 0, O_WORLD}, {"lead", required_argument, 0, O_LEAD}, {"search", required_argument, 0, O_SEARCH}, {"sigma", required_argument, 0, O_SIGMA},  {"init-value", required_argument, 0, O_INIT},
+        {"field", required_argument, 0, O_FIELD}, {"robot", required_argument, 0, O_ROBOT}, {"world", required_argument, 0, O_WORLD}, {"lead", required_argument, 0, O_LEAD}, {"search", required_argument, 0, O_SEARCH}, {"sigma", required_argument, 0, O_SIGMA}, {"improve", required_argument, 0, O_IMPROVE}, {"candidates", required_argument, 0, O_CANDIDATES}, {"anchors", required_argument, 0, O_ANCHORS}, {"probes", required_argument, 0, O_PROBES}, {"margin", required_argument, 0, O_MARGIN}, {"fail-probes", required_argument, 0, O_FAIL_PROBES}, {"min-gain", required_argument, 0, O_MIN_GAIN},  {"init-value", required_argument, 0, O_INIT},
         {"guide", required_argument, 0, O_GUIDE},  {"guide-episodes", required_argument, 0, O_GUIDE_EPS},
         {"sweeps", required_argument, 0, O_SWEEPS}, {"mc", required_argument, 0, O_MC}, {"lambda", required_argument, 0, O_LAMBDA}, {"branches", required_argument, 0, O_BRANCHES}, {"threads", required_argument, 0, O_THREADS},
         {"sample", required_argument, 0, O_SAMPLE}, {"l2", required_argument, 0, O_L2},
@@ -559,6 +782,11 @@ static int parse_args(int argc, char **argv, options *o)
     o->select_every = 3;
     o->lambda = 1.0;
     o->sigma = 0.001;
+    o->candidates = 8;
+    o->anchors = 16;
+    o->probes = 4;
+    o->fail_probes = -1; /* --probes */
+    o->margin = 0.005;
     o->n_hidden = 2;
     o->hidden[0] = o->hidden[1] = 32;
     const char *field_name = "paper", *robot_name = "paper";
@@ -588,6 +816,13 @@ static int parse_args(int argc, char **argv, options *o)
         case O_WORLD: o->world_path = optarg; break;
         case O_SEARCH: bad |= tool_int("--search", optarg, 0, 1000000, &o->search); break;
         case O_SIGMA: bad |= tool_double("--sigma", optarg, 1e-9, 1.0, &o->sigma); break;
+        case O_IMPROVE: bad |= tool_int("--improve", optarg, 0, 100000, &o->improve); break;
+        case O_CANDIDATES: bad |= tool_int("--candidates", optarg, 2, MAX_CANDIDATES, &o->candidates); break;
+        case O_ANCHORS: bad |= tool_int("--anchors", optarg, 0, MAX_ANCHORS, &o->anchors); break;
+        case O_PROBES: bad |= tool_int("--probes", optarg, 0, MAX_PROBES, &o->probes); break;
+        case O_MARGIN: bad |= tool_double("--margin", optarg, 0.0, 1.0, &o->margin); break;
+        case O_FAIL_PROBES: bad |= tool_int("--fail-probes", optarg, 0, MAX_PROBES, &o->fail_probes); break;
+        case O_MIN_GAIN: bad |= tool_double("--min-gain", optarg, 0.0, 2.0, &o->min_gain); break;
         case O_LEAD: bad |= tool_double("--lead", optarg, 0.0, SSLRL_LEAD_SPEED_MAX, &o->lead); break;
         case O_GUIDE: bad |= tool_double("--guide", optarg, 0.0, 1.0, &o->guide0); break;
         case O_GUIDE_EPS: bad |= tool_int("--guide-episodes", optarg, 0, 1000000, &o->guide_episodes); break;
@@ -618,6 +853,11 @@ static int parse_args(int argc, char **argv, options *o)
         fprintf(stderr, "sslrl-train: --search trains no value: no --mc, --sample or --sweeps with it\n");
         return 2;
     }
+    if (o->improve > 0 && (o->mc > 0 || o->search > 0 || o->n_sample > 0 || o->sweeps > 0 || o->guide0 > 0)) {
+        fprintf(stderr, "sslrl-train: --improve trains on its own probes: no --mc, --search, --sample, "
+                        "--sweeps or --guide with it\n");
+        return 2;
+    }
     if (o->mc > 0 && o->guide0 > 0) {
         fprintf(stderr, "sslrl-train: --mc replaces the exploring episode: no --guide with it\n");
         return 2;
@@ -629,6 +869,8 @@ static int parse_args(int argc, char **argv, options *o)
                 o->lead, SSLRL_LEAD_SPEED_MIN, SSLRL_LEAD_SPEED_MAX);
         return 2;
     }
+    if (o->fail_probes < 0)
+        o->fail_probes = o->probes;
     if (o->n_sample > 0 && o->sweeps == 0)
         o->sweeps = 1; /* a fixed sample needs its targets refreshed */
     if (sslrl_field_preset_parse(field_name, &o->preset) != SSLRL_OK) {
@@ -756,7 +998,11 @@ static int setup(trainer *t)
     sslrl_rng_seed(&t->rng, o->seed ^ 0x5EED5EEDull);
     t->ds = (dataset){.nf = t->e.n_features, .e = &t->e, .p = &t->p};
     t->mc = (mc_round){.e = &t->e, .p = &t->p, .seed = o->seed, .per_round = o->mc, .gamma = o->gamma,
-                     .lambda = o->lambda, .branches = (int)o->branches};
+                     .lambda = o->lambda, .branches = (int)o->branches,
+                     .candidates = (int)o->candidates, .anchors = (int)o->anchors, .probes = (int)o->probes,
+                     .fail_probes = (int)o->fail_probes, .margin = o->margin, .min_gain = o->min_gain};
+    if (o->improve > 0)
+        t->mc.per_round = o->improve;
     for (int w = 0; w < 16; w++) /* empty sets of the same experiment */
         t->mc.buf[w] = t->ds;
     t->t0 = tool_now();
@@ -894,6 +1140,27 @@ static int train_round(trainer *t, long ep)
             outcome = "undone";
         }
         cost = (double)steps / (100.0 * (double)o->search);
+    } else if (o->improve > 0) { /* the round's probes are the whole set */
+        t->ds.n = 0;
+        t->mc.round = ep;
+        int rc = improve_play(t->workers, (int)o->threads, t->net, &t->mc, &t->ds);
+        if (rc != SSLRL_OK) {
+            fprintf(stderr, "sslrl-train: round %ld failed: %s\n", ep + 1, sslrl_strerror(rc));
+            return -1;
+        }
+        long probed = 0, reordered = 0;
+        double gain = 0;
+        for (long w = 0; w < o->threads; w++) {
+            probed += t->mc.probed[w];
+            reordered += t->mc.reordered[w];
+            gain += t->mc.gain[w];
+        }
+        if (!o->quiet)
+            fprintf(stderr, "  round %ld: %ld states probed, %ld reordered (mean gain %.3f), %d examples\n",
+                    ep + 1, probed, reordered, reordered ? gain / (double)reordered : 0.0, t->ds.n);
+        steps = reordered;
+        cost = reordered ? gain / (double)reordered : 0.0;
+        outcome = "improve";
     } else if (o->mc > 0) { /* the round's greedy episodes, their states at the end of the set */
         const int first = t->ds.n;
         t->mc.round = ep;
