@@ -268,6 +268,16 @@ static uint8_t *read_all(const char *path, size_t *len)
     return b;
 }
 
+/* The file at path holds exactly the len bytes of b. */
+static void assert_file_holds(const char *path, const uint8_t *b, size_t len)
+{
+    size_t n;
+    uint8_t *got = read_all(path, &n);
+    assert_int_equal(n, len);
+    assert_memory_equal(got, b, len);
+    free(got);
+}
+
 static void write_all(const char *path, const uint8_t *b, size_t len)
 {
     FILE *f = fopen(path, "wb");
@@ -1213,11 +1223,7 @@ static void test_file_tools(void **state)
         memcpy(old + OFF_BODY, v5 + OFF_BODY + body, n - OFF_BODY);
         write_as_version(f->path, old, n, version);
         assert_int_equal(system(cmd), 0);
-        size_t len2;
-        uint8_t *up = read_all(f->path, &len2);
-        assert_int_equal(len2, len);
-        assert_memory_equal(up, v5, len);
-        free(up);
+        assert_file_holds(f->path, v5, len);
     }
     size_t len2;
     uint8_t *up;
@@ -1236,10 +1242,7 @@ static void test_file_tools(void **state)
     snprintf(cmd, sizeof cmd, "tools/weights-set %s no_such_thing=1 2> /dev/null", f->path);
     int rc = system(cmd);
     assert_true(WIFEXITED(rc) && WEXITSTATUS(rc) == 2);
-    uint8_t *after = read_all(f->path, &len);
-    assert_int_equal(len, len2);
-    assert_memory_equal(after, up, len);
-    free(after);
+    assert_file_holds(f->path, up, len2);
     free(up);
     /* a calibrated file: the calibration goes with the old world */
     meta.world.ball_decel = 0.5;
@@ -1260,10 +1263,7 @@ static void test_file_tools(void **state)
     snprintf(cmd, sizeof cmd, "tools/weights-set %s ball_decel=0.25 > /dev/null 2>&1", f->path);
     rc = system(cmd);
     assert_true(WIFEXITED(rc) && WEXITSTATUS(rc) == 1);
-    after = read_all(f->path, &len2);
-    assert_int_equal(len2, len);
-    assert_memory_equal(after, b, len);
-    free(after);
+    assert_file_holds(f->path, b, len);
     free(b);
     free(old);
     free(v5);
@@ -1284,10 +1284,7 @@ static void test_file_tools(void **state)
     write_as_version(f->path, c4, len - 8, 4);
     snprintf(cmd, sizeof cmd, "tools/weights-upgrade %s > /dev/null", f->path);
     assert_int_equal(system(cmd), 0);
-    up = read_all(f->path, &len2);
-    assert_int_equal(len2, len);
-    assert_memory_equal(up, c5, len);
-    free(up);
+    assert_file_holds(f->path, c5, len);
     free(c4);
     free(c5);
     snprintf(cmd, sizeof cmd, "tools/weights-set %s lead_speed=1.5 > /dev/null", f->path);

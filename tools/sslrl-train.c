@@ -327,8 +327,30 @@ static int sweep(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, dat
     return parallel_for(workers, n_workers, net, n, sweep_item, d);
 }
 
+/* ---- the greedy policy to the end ------------------------------------------------- */
+
+/* Called at every state of a greedy path with its decision, before the step. */
+typedef int (*visit_fn)(void *ctx, const sslrl_state *s, const sslrl_decision *d);
+
+/* Plays the greedy policy from *s to the episode's end (*s ends terminal),
+ * visit (may be NULL) seeing every state on the way; *steps counts the
+ * decisions. Returns an SSLRL code. */
+static int follow_greedy(sslrl_skill *k, sslrl_state *s, visit_fn visit, void *ctx, long *steps)
+{
+    int rc = SSLRL_OK;
+    *steps = 0;
+    while (rc == SSLRL_OK && s->outcome == SSLRL_OUTCOME_NONE) {
+        sslrl_decision dec;
+        if ((rc = sslrl_skill_decide(k, s, &dec)) == SSLRL_OK && (!visit || (rc = visit(ctx, s, &dec)) == SSLRL_OK))
+            rc = sslrl_skill_transition(k, s, dec.action, s);
+        ++*steps;
+    }
+    return rc;
+}
+
 /* ---- Monte-Carlo targets (--mc) --------------------------------------------------- */
 
+/* A round of greedy episodes over the workers: --mc's, and --improve's. */
 typedef struct {
     const sslrl_experiment *e;
     const sslrl_world_params *p;
@@ -351,16 +373,16 @@ typedef struct {
  * every decision after the state's, discounted), or with lambda < 1 the
  * lambda-return over the lookahead's values along the way. A target is at
  * most 1, the sigmoid's range: a failure after many steps is a failure. */
+static int push_visited(void *ctx, const sslrl_state *s, const sslrl_decision *d)
+{
+    return ds_push(ctx, s, d->value) == 0 ? SSLRL_OK : SSLRL_ENOMEM;
+}
+
 static int play_greedy(sslrl_skill *k, const mc_round *m, dataset *b, sslrl_state s)
 {
     const long first = b->n;
-    int rc = SSLRL_OK;
-    while (rc == SSLRL_OK && s.outcome == SSLRL_OUTCOME_NONE) {
-        sslrl_decision dec;
-        if ((rc = sslrl_skill_decide(k, &s, &dec)) == SSLRL_OK &&
-            (rc = ds_push(b, &s, dec.value) == 0 ? SSLRL_OK : SSLRL_ENOMEM) == SSLRL_OK)
-            rc = sslrl_skill_transition(k, &s, dec.action, &s);
-    }
+    long steps;
+    int rc = follow_greedy(k, &s, push_visited, b, &steps);
     if (rc != SSLRL_OK)
         return rc;
     /* A state's step is one decision; the lookahead's q discounts once per
@@ -435,15 +457,11 @@ enum { MAX_CANDIDATES = 32, MAX_ANCHORS = 64, MAX_PROBES = 32 };
  * a decision plus the terminal cost (0 decisions from a terminal state). */
 static int greedy_cost(sslrl_skill *k, sslrl_state s, double *cost)
 {
-    const double step = sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
+    long steps;
+    int rc = follow_greedy(k, &s, NULL, NULL, &steps);
     double c = 0;
-    int rc = SSLRL_OK;
-    while (rc == SSLRL_OK && s.outcome == SSLRL_OUTCOME_NONE) {
-        sslrl_decision dec;
-        if ((rc = sslrl_skill_decide(k, &s, &dec)) == SSLRL_OK)
-            rc = sslrl_skill_transition(k, &s, dec.action, &s);
-        c += step;
-    }
+    for (long i = 0; i < steps; i++)
+        c += sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
     *cost = c + sslrl_experiment_cost((sslrl_outcome)s.outcome);
     return rc;
 }
@@ -570,29 +588,42 @@ static int probe(sslrl_skill *k, mc_round *m, int w, const sslrl_state *s, sslrl
 /* Episode i of an --improve round: a greedy episode from a training start of
  * its own; m->probes of its states (m->fail_probes if it failed), drawn
  * uniformly (reservoir), probed. */
+typedef struct {
+    sslrl_state pick[MAX_PROBES];
+    long seen;
+    int want;
+    sslrl_rng *r;
+} reservoir;
+
+static int keep_visited(void *ctx, const sslrl_state *s, const sslrl_decision *d)
+{
+    (void)d;
+    reservoir *v = ctx;
+    if (v->seen < v->want) {
+        v->pick[v->seen] = *s;
+    } else {
+        uint32_t at = sslrl_rng_below(v->r, (uint32_t)(v->seen + 1));
+        if (at < (uint32_t)v->want)
+            v->pick[at] = *s;
+    }
+    v->seen++;
+    return SSLRL_OK;
+}
+
 static int improve_item(void *ctx, sslrl_skill *k, int w, long i)
 {
     mc_round *m = ctx;
     const uint64_t j = (uint64_t)(m->round * m->per_round + i);
     sslrl_rng r;
     sslrl_rng_seed(&r, tool_train_seed(m->seed ^ 0x494D5052ull, j));
-    sslrl_state s, pick[MAX_PROBES];
+    sslrl_state s;
+    reservoir v = {.want = m->probes > m->fail_probes ? m->probes : m->fail_probes, .r = &r};
+    sslrl_state *pick = v.pick;
+    long steps;
     int rc = sslrl_experiment_start(m->e, m->p, tool_train_seed(m->seed ^ 0x494D5053ull, j), &s);
-    long seen = 0;
-    const int want = m->probes > m->fail_probes ? m->probes : m->fail_probes;
-    while (rc == SSLRL_OK && s.outcome == SSLRL_OUTCOME_NONE) {
-        if (seen < want) {
-            pick[seen] = s;
-        } else {
-            uint32_t at = sslrl_rng_below(&r, (uint32_t)(seen + 1));
-            if (at < (uint32_t)want)
-                pick[at] = s;
-        }
-        seen++;
-        sslrl_decision dec;
-        if ((rc = sslrl_skill_decide(k, &s, &dec)) == SSLRL_OK)
-            rc = sslrl_skill_transition(k, &s, dec.action, &s);
-    }
+    if (rc == SSLRL_OK)
+        rc = follow_greedy(k, &s, keep_visited, &v, &steps);
+    const long seen = v.seen, want = v.want;
     /* shuffled, the reservoir's first picks are a uniform draw of their own */
     const long kept = seen < want ? seen : want;
     for (long p = kept - 1; p > 0; p--) {
