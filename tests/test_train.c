@@ -46,8 +46,9 @@ static int run(const char *fmt, ...)
     return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
 }
 
-/* The "goals" of an sslrl-eval --json output file, or -1. */
-static int goals_of(const char *path)
+/* The integer field key ("goals", ...) of an sslrl-eval --json output
+ * file, or -1. */
+static int json_int(const char *path, const char *key)
 {
     FILE *f = fopen(path, "r");
     if (!f)
@@ -56,8 +57,41 @@ static int goals_of(const char *path)
     size_t n = fread(buf, 1, sizeof buf - 1, f);
     fclose(f);
     buf[n] = 0;
-    const char *g = strstr(buf, "\"goals\": ");
-    return g ? atoi(g + 9) : -1;
+    char pat[64];
+    snprintf(pat, sizeof pat, "\"%s\": ", key);
+    const char *g = strstr(buf, pat);
+    return g ? atoi(g + strlen(pat)) : -1;
+}
+
+static int goals_of(const char *path) { return json_int(path, "goals"); }
+
+/* --reach: every stationary ball is reachable; of the moving ones, those
+ * whose free path leaves the field before a robot from rest could touch
+ * it are not (the counts of the first 100 test starts, which changes to the
+ * start sampling, the ghost rollout or the reach rule move), and no policy
+ * scores more. The SSL robot, accelerating, reaches fewer. */
+static void test_reach_bound(void **st)
+{
+    (void)st;
+    static const struct {
+        const char *args;
+        int reachable;
+    } cases[] = {{"-e 1", 100}, {"-e 2", 92}, {"-e 2 --robot ssl --field divb", 88},
+                 {"-e 5 --robot ssl --field divb", 88}};
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        assert_int_equal(run("%s/sslrl-eval -q --scripted %s -n 100 --reach --json > %s/reach.json", bin,
+                             cases[i].args, dir), 0);
+        char path[256];
+        snprintf(path, sizeof path, "%s/reach.json", dir);
+        assert_int_equal(json_int(path, "reachable"), cases[i].reachable);
+        assert_true(goals_of(path) <= cases[i].reachable);
+    }
+    /* without --reach there is no count */
+    assert_int_equal(run("%s/sslrl-eval -q --scripted -e 2 -n 5 --json > %s/plain.json", bin, dir), 0);
+    char path[256];
+    snprintf(path, sizeof path, "%s/plain.json", dir);
+    assert_int_equal(json_int(path, "reachable"), -1);
+    assert_true(goals_of(path) >= 0);
 }
 
 static const char *TINY = "-e 1 --gamma 1 --sample 3000 --replay 3000 --sweeps 1 --threads 2 --epochs 300 "
@@ -193,6 +227,7 @@ int main(void)
         cmocka_unit_test(test_same_seed_same_file),
         cmocka_unit_test(test_mc_same_file),
         cmocka_unit_test(test_bad_arguments_and_files),
+        cmocka_unit_test(test_reach_bound),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

@@ -1,5 +1,6 @@
 /* sslrl-eval: success rate of a weights file on held-out test episodes. */
 #include <getopt.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -48,6 +49,10 @@ static void usage(FILE *f)
             "      --as-seen      decide on the state as vision (and so sslrl-server) sees it:\n"
             "                     the ball taken as rolling, its spin unknown; the episode\n"
             "                     still moves on the true state\n"
+            "      --reach        also count the reachable starts: those where a robot from rest,\n"
+            "                     at the action set's top speed and the model's acceleration,\n"
+            "                     could touch the ball's free path before it leaves the field\n"
+            "                     (an upper bound on the success rate of any policy)\n"
             "      --calibration-csv FILE  one line per decision (episode, step, predicted and\n"
             "                     realised cost-to-go, and the file's calibrated cost if it has\n"
             "                     a calibration); tools/plot_calibration.py draws it\n"
@@ -56,7 +61,7 @@ static void usage(FILE *f)
 
 typedef struct options {
     long n, first, exp_id, groups, knots;
-    int scripted, shooter, json, quiet, validation, as_seen;
+    int scripted, shooter, json, quiet, validation, as_seen, reach;
     double gamma;          /* 0: the file's */
     const char *path, *field_name, *csv_path, *robot_name, *calib_path, *fit_path;
 } options;
@@ -71,7 +76,7 @@ static uint64_t seed_base(const options *o)
 /* Returns 0 to evaluate, 1 after --help, 2 on a usage error. */
 static int parse_args(int argc, char **argv, options *o)
 {
-    enum { O_FIRST = 256, O_SCRIPTED, O_GAMMA, O_FIELD, O_JSON, O_CSV, O_VALIDATION, O_ROBOT, O_CALIB, O_AS_SEEN, O_SHOOTER, O_FIT, O_GROUPS, O_KNOTS };
+    enum { O_FIRST = 256, O_SCRIPTED, O_GAMMA, O_FIELD, O_JSON, O_CSV, O_VALIDATION, O_ROBOT, O_CALIB, O_AS_SEEN, O_SHOOTER, O_FIT, O_GROUPS, O_KNOTS, O_REACH };
     static const struct option longopts[] = {
         {"episodes", required_argument, 0, 'n'}, {"first", required_argument, 0, O_FIRST},
         {"experiment", required_argument, 0, 'e'}, {"scripted", no_argument, 0, O_SCRIPTED},
@@ -81,7 +86,7 @@ static int parse_args(int argc, char **argv, options *o)
         {"validation", no_argument, 0, O_VALIDATION}, {"calibration-csv", required_argument, 0, O_CALIB},
         {"as-seen", no_argument, 0, O_AS_SEEN}, {"shooter", no_argument, 0, O_SHOOTER},
         {"fit-calibration", required_argument, 0, O_FIT}, {"knots", required_argument, 0, O_KNOTS},
-        {"groups", required_argument, 0, O_GROUPS},
+        {"groups", required_argument, 0, O_GROUPS}, {"reach", no_argument, 0, O_REACH},
         {"quiet", no_argument, 0, 'q'},           {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0}};
     memset(o, 0, sizeof *o);
@@ -105,6 +110,7 @@ static int parse_args(int argc, char **argv, options *o)
         case O_VALIDATION: o->validation = 1; break;
         case O_CALIB: o->calib_path = optarg; break;
         case O_AS_SEEN: o->as_seen = 1; break;
+        case O_REACH: o->reach = 1; break;
         case O_FIT: o->fit_path = optarg; break;
         case O_GROUPS: bad |= tool_int("--groups", optarg, 1, 8, &o->groups); break;
         case O_KNOTS: bad |= tool_int("--knots", optarg, 1, SSLRL_CALIBRATION_MAX_KNOTS, &o->knots); break;
@@ -142,7 +148,7 @@ typedef struct policy {
     sslrl_world_params p;
     sslrl_experiment e;
     sslrl_skill *k;
-    sslrl_world *w;        /* the scripted baseline's */
+    sslrl_world *w;        /* the scripted baseline's, and --reach's */
     sslrl_weights_meta meta; /* the weights file's */
     double *values, *costs; /* the current episode's decision values and
                                their calibrated costs */
@@ -189,8 +195,9 @@ static int set_up(options *o, policy *pl)
     sslrl_experiment_for_world((int)o->exp_id, &pl->p, &pl->e);
     sslrl_experiment_set_lead(&pl->e, meta->lead_speed); /* checked by the loader; 0 when scripted */
     int rc = SSLRL_OK;
-    if (o->scripted) {
+    if (o->scripted || o->reach)
         rc = sslrl_world_create(&pl->p, &pl->w);
+    if (rc != SSLRL_OK || o->scripted) {
     } else if (o->field_name || o->gamma != meta->train.gamma) {
         /* another world: the file's calibration does not describe it */
         sslrl_skill *file_skill = pl->k;
@@ -271,8 +278,46 @@ static int play_one(const options *o, policy *pl, uint64_t seed, sslrl_state *fi
     return SSLRL_OK;
 }
 
+/* --reach: 1 if a robot at rest at s's place, at the action set's top
+ * speed and (SSL model) the model's acceleration, could come within
+ * touching distance of the ball's free path (the ball as it moves with the
+ * agent left out) before the ball leaves the field or the episode's time
+ * runs out; a ball that stops inside the field counts as reachable. */
+static int reachable(const policy *pl, const sslrl_state *s)
+{
+    const sslrl_world_params *p = &pl->p;
+    const double v = pl->e.speeds[pl->e.n_speeds - 1];
+    const double a = p->robot_model == SSLRL_ROBOT_SSL ? p->robot_accel : 0; /* 0: at once */
+    double touch = sslrl_world_front_distance(p);
+    if (p->robot_radius + p->ball_radius > touch) /* the body's outermost point */
+        touch = p->robot_radius + p->ball_radius;
+    double xy[2 * 128];
+    const int n_sub = sslrl_world_substeps(pl->w);
+    if (n_sub > 128)
+        return 1; /* never with a checked world (at most 100 substeps a step) */
+    const sslrl_command stop = {0};
+    sslrl_state q = *s;
+    sslrl_world_set_state(pl->w, &q);
+    while (q.outcome == SSLRL_OUTCOME_NONE && q.time < p->episode_limit) {
+        int n_run = 0;
+        const double t0 = q.time;
+        sslrl_world_step_ghost(pl->w, &stop, xy, &n_run);
+        for (int j = 0; j < n_run; j++) {
+            const double t = t0 + j * p->substep;
+            const double reach = a <= 0 ? v * t : t < v / a ? 0.5 * a * t * t : v * t - 0.5 * v * v / a;
+            if (hypot(xy[2 * j] - s->robot[0], xy[2 * j + 1] - s->robot[1]) - touch <= reach)
+                return 1;
+        }
+        sslrl_world_get_state(pl->w, &q);
+        if (q.ball[2] == 0 && q.ball[3] == 0)
+            return 1;
+    }
+    return 0;
+}
+
 typedef struct tally {
     int causes[SSLRL_OUTCOME_COUNT];
+    int reachable;         /* --reach's count */
     long total_steps;
     double seconds;
     calib values;          /* a net's values against the realised cost-to-go */
@@ -328,6 +373,14 @@ static int run(const options *o, policy *pl, tally *t)
     for (long i = 0; i < o->n; i++) {
         uint64_t seed = seed_base(o) + (uint64_t)(o->first + i);
         sslrl_state fin;
+        if (o->reach) {
+            sslrl_state s0;
+            if (sslrl_experiment_start(&pl->e, &pl->p, seed, &s0) != SSLRL_OK) {
+                fprintf(stderr, "sslrl-eval: no start for episode %ld\n", o->first + i);
+                return 1;
+            }
+            t->reachable += reachable(pl, &s0);
+        }
         int steps = 0, rc = play_one(o, pl, seed, &fin, &steps);
         if (rc != SSLRL_OK) {
             fprintf(stderr, "sslrl-eval: episode %ld failed: %s\n", o->first + i, sslrl_strerror(rc));
@@ -411,6 +464,8 @@ static void report(const options *o, const tally *t)
         for (int c = 1; c < SSLRL_OUTCOME_COUNT; c++)
             printf("%s\"%s\": %d", c > 1 ? ", " : "", sslrl_outcome_name((sslrl_outcome)c), t->causes[c]);
         printf("}, \"mean_steps\": %.1f, \"seconds\": %.1f", (double)t->total_steps / n, t->seconds);
+        if (o->reach)
+            printf(", \"reachable\": %d", t->reachable);
         if (have_calib)
             report_json_calibration("calibration", &cs);
         if (have_costs) {
@@ -425,6 +480,9 @@ static void report(const options *o, const tally *t)
             if (t->causes[c])
                 printf("  %-10s %d\n", sslrl_outcome_name((sslrl_outcome)c), t->causes[c]);
         printf("  mean %.1f decisions per episode, %.1f s\n", (double)t->total_steps / n, t->seconds);
+        if (o->reach)
+            printf("  reachable starts %d/%ld = %.1f %% (an upper bound on any policy's success)\n",
+                   t->reachable, n, 100.0 * t->reachable / n);
         if (have_calib)
             report_text_calibration("values", &cs);
         if (have_costs) {
