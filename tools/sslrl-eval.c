@@ -197,13 +197,12 @@ static int set_up(options *o, policy *pl)
     int rc = SSLRL_OK;
     if (o->scripted || o->reach)
         rc = sslrl_world_create(&pl->p, &pl->w);
-    if (rc != SSLRL_OK || o->scripted) {
-    } else if (o->field_name || o->gamma != meta->train.gamma) {
+    if (rc == SSLRL_OK && !o->scripted && (o->field_name || o->gamma != meta->train.gamma)) {
         /* another world: the file's calibration does not describe it */
         sslrl_skill *file_skill = pl->k;
         rc = sslrl_skill_create(&pl->e, &pl->p, sslrl_skill_mlp(file_skill), o->gamma, &pl->k);
         sslrl_skill_destroy(file_skill);
-    } else if (o->fit_path) {
+    } else if (rc == SSLRL_OK && o->fit_path) {
         sslrl_skill_set_calibration(pl->k, NULL); /* the old map, if any, is not measured */
     }
     if (rc != SSLRL_OK) {
