@@ -165,10 +165,13 @@ static void test_mc_same_file(void **st)
     assert_int_equal(run("grep '^ep' %s/s1.log | awk '{print $3, $4, $5}' > %s/s1.cut && "
                          "grep '^ep' %s/s2.log | awk '{print $3, $4, $5}' > %s/s2.cut && cmp -s %s/s1.cut %s/s2.cut",
                          dir, dir, dir, dir, dir, dir), 0);
-    /* --improve from the same net: the probes' rollouts are spread over the
-     * threads and read back in episode order; its training moves the net */
+    /* --improve from experiment 1's net in experiment 2's world (the
+     * shipped experiment-2 net, itself trained by --improve, finds nothing
+     * to reorder at these four states): the probes' rollouts are spread
+     * over the threads and read back in episode order; its training moves
+     * the net */
     const char *imp = "-e 2 --gamma 1 --improve 2 --probes 2 --candidates 4 --anchors 2 --epochs 5 --lr 1e-3 "
-                      "--tests 0 -n 1 --init weights/divb-ssl/exp2.sslrlw --world weights/divb-ssl/exp2.sslrlw";
+                      "--tests 0 -n 1 --init weights/divb-ssl/exp1.sslrlw --world weights/divb-ssl/exp2.sslrlw";
     assert_int_equal(run("%s/sslrl-train %s --seed 5 -o %s/i2.sslrlw 2>%s/i2.log", bin, imp, dir, dir), 0);
     assert_int_equal(run("%s/sslrl-train %s --seed 5 --threads 1 -q -o %s/i1.sslrlw 2>/dev/null", bin, imp, dir), 0);
     assert_int_equal(run("%s/sslrl-train %s --seed 6 -q -o %s/i3.sslrlw 2>/dev/null", bin, imp, dir), 0);
