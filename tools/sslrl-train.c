@@ -260,6 +260,8 @@ static int train_episode(sslrl_skill *k, dataset *d, uint64_t seed, double eps, 
 
 /* ---- work over the workers -------------------------------------------------------- */
 
+enum { MAX_WORKERS = 16 }; /* --threads' limit */
+
 /* Item i of a parallel loop, on worker w's skill. Returns an SSLRL code. */
 typedef int (*item_fn)(void *ctx, sslrl_skill *k, int w, long i);
 
@@ -288,9 +290,9 @@ static void *work_main(void *arg)
 static int parallel_for(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, long n, item_fn fn,
                         void *ctx)
 {
-    pthread_t th[16];
-    work_job jobs[16];
-    int created[16] = {0};
+    pthread_t th[MAX_WORKERS];
+    work_job jobs[MAX_WORKERS];
+    int created[MAX_WORKERS] = {0};
     for (int w = 0; w < n_workers; w++) {
         sslrl_mlp_copy_params(sslrl_skill_mlp(workers[w]), net);
         jobs[w] = (work_job){fn, ctx, workers[w], w, n * w / n_workers, n * (w + 1) / n_workers, SSLRL_OK};
@@ -362,9 +364,11 @@ typedef struct {
                                          actions kept as they are, probed states an episode
                                          (a failed one) */
     double margin, min_gain;
-    long probed[16], reordered[16]; /* --improve: each worker's probed states, and those reordered */
-    double gain[16];       /* --improve: their summed cost gain (the policy's over the best's) */
-    dataset buf[16];       /* each worker's states; t: the lookahead's value, then the target */
+    struct {
+        long probed, reordered; /* states probed, and those whose targets moved */
+        double gain;       /* their summed cost gain (the policy's over the best's) */
+    } stats[MAX_WORKERS];  /* --improve: each worker's */
+    dataset buf[MAX_WORKERS]; /* each worker's states; t: the lookahead's value, then the target */
 } mc_round;
 
 /* Plays the greedy policy from s to the end, every state into b with the
@@ -571,13 +575,13 @@ static int probe(sslrl_skill *k, mc_round *m, int w, const sslrl_state *s, sslrl
     }
     if (rc != SSLRL_OK)
         return rc;
-    m->probed[w]++;
+    m->stats[w].probed++;
     if (order_targets(m, c, n)) {
-        m->reordered[w]++;
+        m->stats[w].reordered++;
         double rmin = c[0].r;
         for (int i = 1; i < n; i++)
             rmin = c[i].r < rmin ? c[i].r : rmin;
-        m->gain[w] += c[0].r - rmin;
+        m->stats[w].gain += c[0].r - rmin;
     }
     for (int i = 0; i < n + m->anchors; i++)
         if (c[i].trainable && ds_push(&m->buf[w], &c[i].next, c[i].target) != 0)
@@ -642,11 +646,9 @@ static int improve_item(void *ctx, sslrl_skill *k, int w, long i)
  * in episode order. */
 static int improve_play(sslrl_skill **workers, int n_workers, const sslrl_mlp *net, mc_round *m, dataset *d)
 {
-    for (int w = 0; w < n_workers; w++) {
+    memset(m->stats, 0, sizeof m->stats);
+    for (int w = 0; w < n_workers; w++)
         m->buf[w].n = 0;
-        m->probed[w] = m->reordered[w] = 0;
-        m->gain[w] = 0;
-    }
     int rc = parallel_for(workers, n_workers, net, m->per_round, improve_item, m);
     for (int w = 0; w < n_workers && rc == SSLRL_OK; w++)
         rc = ds_append(d, &m->buf[w]) == 0 ? SSLRL_OK : SSLRL_ENOMEM;
@@ -704,7 +706,7 @@ typedef struct {
     uint64_t first_seed;   /* validation */
     uint64_t seed;         /* --search: tool_train_seed(seed ^ salt, first + i) */
     long first;
-    long sum[16];
+    long sum[MAX_WORKERS];
 } tally;
 
 static int tally_item(void *ctx, sslrl_skill *k, int w, long i)
@@ -861,7 +863,7 @@ static int parse_args(int argc, char **argv, options *o)
         case O_MC: bad |= tool_int("--mc", optarg, 0, 100000, &o->mc); break;
         case O_BRANCHES: bad |= tool_int("--branches", optarg, 0, 1000, &o->branches); break;
         case O_LAMBDA: bad |= tool_double("--lambda", optarg, 0.0, 1.0, &o->lambda); break;
-        case O_THREADS: bad |= tool_int("--threads", optarg, 1, 16, &o->threads); break;
+        case O_THREADS: bad |= tool_int("--threads", optarg, 1, MAX_WORKERS, &o->threads); break;
         case O_INIT_FROM: o->init_path = optarg; break;
         case O_SELECT: bad |= tool_int("--select", optarg, 0, 100000, &o->select_n); break;
         case O_SELECT_EVERY: bad |= tool_int("--select-every", optarg, 1, 100000, &o->select_every); break;
@@ -932,7 +934,7 @@ typedef struct trainer {
     sslrl_mlp *best;       /* --select: the net of the best validation so far */
     int best_goals;
     long best_round;
-    sslrl_skill *workers[16];
+    sslrl_skill *workers[MAX_WORKERS];
     mc_round mc;           /* --mc: this round's greedy episodes */
     sslrl_mlp *incumbent;  /* --search: the net kept so far */
     FILE *curve;
@@ -1034,7 +1036,7 @@ static int setup(trainer *t)
                      .fail_probes = (int)o->fail_probes, .margin = o->margin, .min_gain = o->min_gain};
     if (o->improve > 0)
         t->mc.per_round = o->improve;
-    for (int w = 0; w < 16; w++) /* empty sets of the same experiment */
+    for (int w = 0; w < MAX_WORKERS; w++) /* empty sets of the same experiment */
         t->mc.buf[w] = t->ds;
     t->t0 = tool_now();
     if (!o->quiet)
@@ -1182,9 +1184,9 @@ static int train_round(trainer *t, long ep)
         long probed = 0, reordered = 0;
         double gain = 0;
         for (long w = 0; w < o->threads; w++) {
-            probed += t->mc.probed[w];
-            reordered += t->mc.reordered[w];
-            gain += t->mc.gain[w];
+            probed += t->mc.stats[w].probed;
+            reordered += t->mc.stats[w].reordered;
+            gain += t->mc.stats[w].gain;
         }
         if (!o->quiet)
             fprintf(stderr, "  round %ld: %ld states probed, %ld reordered (mean gain %.3f), %d examples\n",
@@ -1282,7 +1284,7 @@ static void teardown(trainer *t)
     free(t->ds.s);
     sslrl_mlp_destroy(t->best);
     sslrl_mlp_destroy(t->incumbent);
-    for (int w = 0; w < 16; w++) {
+    for (int w = 0; w < MAX_WORKERS; w++) {
         free(t->mc.buf[w].X);
         free(t->mc.buf[w].s);
         free(t->mc.buf[w].t);
