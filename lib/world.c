@@ -1005,16 +1005,17 @@ static void keeper_target(const sslrl_world_params *p, const sslrl_state *s, dou
     }
 }
 
-/* One substep of keeper motion: accelerate towards the target with a
- * braking profile, within the speed and acceleration limits. */
-static void keeper_move(const sslrl_world_params *p, sslrl_state *s, double dt)
+/* The velocity the keeper wants over the next dt: towards its target at
+ * the braking profile's speed (it can stop there at keeper_max_accel),
+ * within keeper_max_speed and no further than the target in dt. */
+static void keeper_wish(const sslrl_world_params *p, const sslrl_state *s, double dt, double vdes[2])
 {
     double tgt[2];
     keeper_target(p, s, tgt);
-    double *k = s->keeper;
+    const double *k = s->keeper;
     double dx = tgt[0] - k[0], dy = tgt[1] - k[1];
     double d = sqrt(dx * dx + dy * dy);
-    double vdes[2] = {0, 0};
+    vdes[0] = vdes[1] = 0;
     if (d > 1e-6) {
         double sp = sqrt(2 * p->keeper_max_accel * d);
         if (sp > p->keeper_max_speed)
@@ -1024,6 +1025,15 @@ static void keeper_move(const sslrl_world_params *p, sslrl_state *s, double dt)
         vdes[0] = sp * dx / d;
         vdes[1] = sp * dy / d;
     }
+}
+
+/* One substep of keeper motion: accelerate towards the target with a
+ * braking profile, within the speed and acceleration limits. */
+static void keeper_move(const sslrl_world_params *p, sslrl_state *s, double dt)
+{
+    double vdes[2];
+    keeper_wish(p, s, dt, vdes);
+    double *k = s->keeper;
     double ax = vdes[0] - k[2], ay = vdes[1] - k[3];
     double a = sqrt(ax * ax + ay * ay), amax = p->keeper_max_accel * dt;
     if (a > amax) {
@@ -1046,6 +1056,15 @@ void sslrl_world_keeper_velocity(const sslrl_world_params *p, const sslrl_state 
     keeper_move(p, &k, dt);
     vel[0] = k.keeper[2];
     vel[1] = k.keeper[3];
+}
+
+void sslrl_world_keeper_command(const sslrl_world_params *p, const sslrl_state *s, double dt,
+                                double vel[2])
+{
+    vel[0] = vel[1] = 0;
+    if (!p || !s || s->keeper_mode == SSLRL_KEEPER_NONE || !(dt > 0))
+        return;
+    keeper_wish(p, s, dt, vel);
 }
 
 /* Moves the keeper by its velocity; a keeper that would leave its ground

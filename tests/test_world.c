@@ -682,6 +682,83 @@ static void test_smarter_keeper_blocks_slow_shot(void **st)
     sslrl_world_destroy(w);
 }
 
+/* A simulated robot that follows velocity commands as grSim's does, with
+ * a lag (a proportional velocity loop, 30 /s) and its own acceleration
+ * limit: drives the smarter keeper from the goal centre towards its
+ * waiting point for 4 s by cmd and returns how far it ever went past
+ * that point along its way (m); *left its distance from it at the end. */
+typedef void (*keeper_cmd_fn)(const sslrl_world_params *, const sslrl_state *, double, double[2]);
+static double keeper_overshoot(const sslrl_world_params *kp, keeper_cmd_fn cmd, double *left)
+{
+    const double a_robot = 2.3, gain = 30, dt = 1.0 / 60;
+    sslrl_state s = base_state();
+    s.keeper_mode = SSLRL_KEEPER_SMARTER;
+    s.keeper[0] = P.field.length / 2;
+    s.ball[0] = 1.0;
+    s.ball[1] = 1.2;
+    double bx, by;
+    sslrl_field_defense_border(&P.field, 1.0, 1.2, &bx, &by);
+    const double ux = (bx - s.keeper[0]) / hypot(bx - s.keeper[0], by), uy = by / hypot(bx - s.keeper[0], by);
+    double over = -1;
+    for (int f = 0; f < 240; f++) {
+        double v[2];
+        cmd(kp, &s, dt, v);
+        assert_true(hypot(v[0], v[1]) <= kp->keeper_max_speed + 1e-12);
+        double dvx = gain * dt * (v[0] - s.keeper[2]), dvy = gain * dt * (v[1] - s.keeper[3]);
+        double dv = hypot(dvx, dvy);
+        if (dv > a_robot * dt) {
+            dvx *= a_robot * dt / dv;
+            dvy *= a_robot * dt / dv;
+        }
+        s.keeper[2] += dvx;
+        s.keeper[3] += dvy;
+        s.keeper[0] += s.keeper[2] * dt;
+        s.keeper[1] += s.keeper[3] * dt;
+        double past = (s.keeper[0] - bx) * ux + (s.keeper[1] - by) * uy;
+        over = past > over ? past : over;
+    }
+    *left = hypot(s.keeper[0] - bx, s.keeper[1] - by);
+    return over;
+}
+
+/* The command for a simulated keeper (sslrl-grsim's) is the velocity the
+ * keeper wants, not its next accelerated velocity: a robot with a lagging
+ * velocity loop, asked every frame only for that small change, brakes
+ * late and runs far out of its area; asked for the wish (at the braking
+ * the robot really has) it stops at the waiting point. The command
+ * depends on where the keeper is, not on how fast it goes. */
+static void test_keeper_command_stops_at_target(void **st)
+{
+    (void)st;
+    sslrl_world_params kp = P;
+    kp.keeper_max_accel = 2.3; /* the braking the robot really has */
+    double left_new, left_old;
+    double over_new = keeper_overshoot(&kp, sslrl_world_keeper_command, &left_new);
+    double over_old = keeper_overshoot(&kp, sslrl_world_keeper_velocity, &left_old);
+    assert_true(over_new < 0.05 && left_new < 0.005);
+    assert_true(over_old > 0.15);
+    /* the same place at another speed: the same command */
+    const double dt = 1.0 / 60;
+    sslrl_state s = base_state();
+    s.keeper_mode = SSLRL_KEEPER_SMARTER;
+    s.keeper[0] = P.field.length / 2 - 0.3;
+    s.keeper[2] = -1.5;
+    double v[2], w[2];
+    sslrl_world_keeper_command(&kp, &s, dt, v);
+    s.keeper[2] = 0.4;
+    sslrl_world_keeper_command(&kp, &s, dt, w);
+    assert_true(v[0] == w[0] && v[1] == w[1] && hypot(v[0], v[1]) > 0.5);
+    /* no time, no state or no keeper: no command */
+    sslrl_world_keeper_command(&kp, &s, 0, v);
+    assert_true(v[0] == 0 && v[1] == 0);
+    sslrl_world_keeper_command(&kp, NULL, dt, w);
+    assert_true(w[0] == 0 && w[1] == 0);
+    s.keeper_mode = SSLRL_KEEPER_NONE;
+    w[0] = w[1] = 1;
+    sslrl_world_keeper_command(&kp, &s, dt, w);
+    assert_true(w[0] == 0 && w[1] == 0);
+}
+
 /* ---- determinism ------------------------------------------------------------ */
 
 /* Plays the scripted baseline for one episode. */
@@ -947,6 +1024,7 @@ int main(void)
         cmocka_unit_test(test_confined_keeper_stays_on_line),
         cmocka_unit_test(test_smarter_keeper_comes_out),
         cmocka_unit_test(test_smarter_keeper_blocks_slow_shot),
+        cmocka_unit_test(test_keeper_command_stops_at_target),
         cmocka_unit_test(test_same_seed_same_episode),
         cmocka_unit_test(test_ball_lost_in_defense),
         cmocka_unit_test(test_save_restore),

@@ -45,6 +45,10 @@ typedef struct track {
 typedef struct bridge {
     options o;
     sslrl_world_params p;
+    /* p with the keeper's acceleration cut to what grSim's robot really
+     * reaches (the SSL model's robot_accel): its braking profile then
+     * stops it where the keeper rules put it, not past its area's border */
+    sslrl_world_params keeper_p;
     sslrl_experiment e;
     grsim_link link;
     lcm_t *tx, *rx;
@@ -303,7 +307,7 @@ static int play_episode(bridge *g, uint64_t seed, episode_result *res)
                 armed ? kick_speed : 0);
         if (s.keeper_mode != SSLRL_KEEPER_NONE) {
             double kv[2];
-            sslrl_world_keeper_velocity(&g->p, &s, 1.0 / FPS, kv);
+            sslrl_world_keeper_command(&g->keeper_p, &s, 1.0 / FPS, kv);
             command(g, g->o.keeper_id, !g->o.yellow, kv[0], kv[1], 0,
                     g->keeper.n ? g->keeper.x[0][2] : M_PI, 0);
         }
@@ -401,6 +405,9 @@ static int setup(bridge *g)
         return -1;
     }
     sslrl_world_params_init(&g->p, preset, SSLRL_ROBOT_SSL);
+    g->keeper_p = g->p;
+    if (g->keeper_p.keeper_max_accel > g->p.robot_accel)
+        g->keeper_p.keeper_max_accel = g->p.robot_accel;
     sslrl_experiment_for_world(g->o.exp, &g->p, &g->e);
     if (grsim_link_open(&g->link, 2000) < 0)
         return -1;

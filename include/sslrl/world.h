@@ -310,11 +310,21 @@ int sslrl_world_step_ghost(sslrl_world *w, const sslrl_command *c,
 /* The keeper's velocity after dt seconds of its policy from state s (the
  * confined or smarter keeper of s->keeper_mode, as sslrl_world_step()
  * moves it every substep): towards its target, within keeper_max_speed
- * and keeper_max_accel, from its velocity s->keeper[2..3]. For a
- * simulator that drives the keeper by the same rule (sslrl-grsim). Writes
- * (0, 0) without a keeper. */
+ * and keeper_max_accel, from its velocity s->keeper[2..3]. Writes (0, 0)
+ * without a keeper. */
 void sslrl_world_keeper_velocity(const sslrl_world_params *p, const sslrl_state *s, double dt,
                                  double vel[2]);
+
+/* The velocity to command a simulated keeper robot that has its own
+ * acceleration limit (grSim's, in sslrl-grsim): the velocity the keeper's
+ * policy wants at s before keeper_max_accel limits its change, i.e.
+ * towards its target at the speed from which it can still stop there at
+ * keeper_max_accel, within keeper_max_speed, and no further than the
+ * target in dt. A robot that follows such commands stops at the target;
+ * one commanded sslrl_world_keeper_velocity() instead would be asked only
+ * for a small change of its speed every frame. (0, 0) without a keeper. */
+void sslrl_world_keeper_command(const sslrl_world_params *p, const sslrl_state *s, double dt,
+                                double vel[2]);
 
 /* Number of substeps in one decision step. */
 int sslrl_world_substeps(const sslrl_world *w);
