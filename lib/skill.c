@@ -528,6 +528,9 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
     out->value = k->q[best];
     describe_value(k, s, out);
     out->command = k->cmd[best];
+    /* a kick action kicks only from the ball at the kicker (the step's
+     * rule); otherwise it only turns, and the command says so */
+    out->command.kick = best >= n_moving && !s->kicked && sslrl_world_ball_at_kicker(&k->p, s->robot, s->ball);
     out->n_rollouts = rollouts;
     return SSLRL_OK;
 }

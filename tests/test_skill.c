@@ -363,6 +363,8 @@ static void check_q_and_argmin(int id, double lead)
         }
         sslrl_command c;
         sslrl_experiment_action(e, d.action, &c);
+        c.kick = sslrl_experiment_is_kick(e, d.action) && !s.kicked &&
+                 sslrl_world_ball_at_kicker(&P, s.robot, s.ball);
         assert_memory_equal(&c, &d.command, sizeof c);
     }
     assert_true(kick_checked > 0);
@@ -409,6 +411,48 @@ static void test_scoring_kick_is_chosen(void **st)
  * the same action, value and next states with and without one; cost, goal
  * chance and time to the end are the map's at the state's time (-1 each
  * without a map); an impossible map is refused and the old one kept. */
+/* A kick action kicks only from the ball at the kicker. Played on the
+ * shipped Division B net of experiment 4 (2 test episodes), every
+ * decision's command kicks exactly when its action is a kick, the ball is
+ * at the kicker and not yet kicked; and the net does choose kick actions
+ * away from the ball (they turn in place), whose command must not kick. */
+typedef struct kick_count {
+    const sslrl_experiment *e;
+    sslrl_world_params p;
+    int kicks, turns; /* kick actions at the kicker, and away from it */
+} kick_count;
+
+static void count_kick(void *user, const sslrl_state *s, const sslrl_decision *d, int a)
+{
+    kick_count *c = user;
+    assert_int_equal(a, d->action);
+    int at = !s->kicked && sslrl_world_ball_at_kicker(&c->p, s->robot, s->ball);
+    int is_kick = sslrl_experiment_is_kick(c->e, d->action);
+    assert_int_equal(d->command.kick, is_kick && at);
+    c->kicks += is_kick && at;
+    c->turns += is_kick && !at;
+}
+
+static void test_kick_command_only_at_the_kicker(void **st)
+{
+    (void)st;
+    sslrl_skill *k = NULL;
+    sslrl_weights_meta meta;
+    char err[256];
+    assert_int_equal(sslrl_skill_load("weights/divb-ssl/exp4.sslrlw", 4, &k, &meta, err, sizeof err), SSLRL_OK);
+    kick_count c = {sslrl_skill_experiment(k), meta.world, 0, 0};
+    const uint64_t episodes[2] = {0, 17}; /* 17 turns in place with kick actions */
+    for (int i = 0; i < 2; i++) {
+        sslrl_state fin;
+        int steps;
+        assert_int_equal(sslrl_skill_play(k, SSLRL_TEST_SEED_BASE + episodes[i], 0, NULL, count_kick, &c, &fin, &steps),
+                         SSLRL_OK);
+    }
+    print_message("kick actions: %d at the kicker, %d away from it\n", c.kicks, c.turns);
+    assert_true(c.kicks > 0 && c.turns > 0);
+    sslrl_skill_destroy(k);
+}
+
 static void test_calibration_reads_the_value(void **st)
 {
     (void)st;
@@ -569,6 +613,7 @@ int main(void)
         cmocka_unit_test(test_q_and_argmin),
         cmocka_unit_test(test_q_and_argmin_led),
         cmocka_unit_test(test_scoring_kick_is_chosen),
+        cmocka_unit_test(test_kick_command_only_at_the_kicker),
         cmocka_unit_test(test_calibration_reads_the_value),
         cmocka_unit_test(test_errors),
         cmocka_unit_test(test_two_threads),

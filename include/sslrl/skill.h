@@ -80,7 +80,14 @@ typedef struct sslrl_decision {
     int action;            /* argmin_a q_a */
     double value;          /* min_a q_a: the lookahead's predicted cost-to-go,
                               a ranking score (see cost below) */
-    sslrl_command command; /* the command of that action */
+    sslrl_command command; /* the command of that action, whose kick is 1
+                              only when the step kicks: a kick action
+                              from a state with the ball at the kicker,
+                              not yet kicked. Elsewhere a kick action
+                              only turns in place (the lookahead's step
+                              decides the kick once, at its start), so a
+                              robot must not be told to fire when the
+                              ball reaches its kicker later. */
     int n_rollouts;        /* ODE rollouts this decision ran (ghost and
                               kick checks included) */
     /* What `value` means in episodes, from the skill's value calibration
