@@ -322,7 +322,8 @@ void sslrl_world_keeper_velocity(const sslrl_world_params *p, const sslrl_state 
  * keeper_max_accel, within keeper_max_speed, and no further than the
  * target in dt. A robot that follows such commands stops at the target;
  * one commanded sslrl_world_keeper_velocity() instead would be asked only
- * for a small change of its speed every frame. (0, 0) without a keeper. */
+ * for a small change of its speed every frame. (0, 0) without a keeper,
+ * and for p or s NULL or dt not above 0. */
 void sslrl_world_keeper_command(const sslrl_world_params *p, const sslrl_state *s, double dt,
                                 double vel[2]);
 
