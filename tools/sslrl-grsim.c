@@ -216,6 +216,7 @@ static int ask(bridge *g, const sslrl_state *s)
 typedef struct episode_result {
     sslrl_outcome outcome;
     int decisions, missed;
+    int kicked; /* the agent's kick fired */
     double time;
     double start_chance; /* the server's goal_chance at the first decision; -1: none */
 } episode_result;
@@ -329,6 +330,7 @@ static int play_episode(bridge *g, uint64_t seed, episode_result *res)
     }
     command(g, g->o.robot_id, g->o.yellow, 0, 0, 0, 0, 0);
     res->time = s.time;
+    res->kicked = kicked;
     return 0;
 }
 
@@ -430,7 +432,16 @@ static int setup(bridge *g)
     return 0;
 }
 
-static int run(bridge *g, int *counts, int *goals, double *chance, int *n_chance)
+/* What the episodes of a run came to. */
+typedef struct tally {
+    int counts[SSLRL_OUTCOME_COUNT];
+    int goals;
+    int unkicked;  /* failures without a kick */
+    double chance; /* the sum of the server's goal chances at the start, */
+    int n_chance;  /* over this many episodes */
+} tally;
+
+static int run(bridge *g, tally *t)
 {
     for (int i = 0; i < g->o.episodes; i++) {
         uint64_t seed = SSLRL_TEST_SEED_BASE + (uint64_t)g->o.first + (uint64_t)i;
@@ -441,15 +452,17 @@ static int run(bridge *g, int *counts, int *goals, double *chance, int *n_chance
                     g->o.robot_id, g->o.robot_id > g->o.keeper_id ? g->o.robot_id : g->o.keeper_id);
             return -1;
         }
-        counts[r.outcome]++;
-        *goals += r.outcome == SSLRL_OUTCOME_GOAL;
+        t->counts[r.outcome]++;
+        t->goals += r.outcome == SSLRL_OUTCOME_GOAL;
+        t->unkicked += r.outcome != SSLRL_OUTCOME_GOAL && !r.kicked;
         if (r.start_chance >= 0) {
-            *chance += r.start_chance;
-            ++*n_chance;
+            t->chance += r.start_chance;
+            t->n_chance++;
         }
         if (!g->o.quiet) {
-            printf("episode %d seed %llu: %-9s %5.2f s, %3d decisions", i,
-                   (unsigned long long)seed, sslrl_outcome_name(r.outcome), r.time, r.decisions);
+            printf("episode %d seed %llu: %-9s %5.2f s, %3d decisions%s", i,
+                   (unsigned long long)seed, sslrl_outcome_name(r.outcome), r.time, r.decisions,
+                   r.kicked ? "" : ", no kick");
             if (r.start_chance >= 0)
                 printf(", goal chance at the start %.3f", r.start_chance);
             printf("%s\n", r.missed ? " (some unanswered in time)" : "");
@@ -459,19 +472,21 @@ static int run(bridge *g, int *counts, int *goals, double *chance, int *n_chance
     return 0;
 }
 
-static void report(const bridge *g, const int *counts, int goals, double chance, int n_chance)
+static void report(const bridge *g, const tally *t)
 {
     double lo, hi;
+    const int goals = t->goals;
     tool_wilson(goals, g->o.episodes, &lo, &hi);
     printf("experiment %d in grSim (%s, %s): %d/%d goals = %.1f %% (95 %% Wilson %.1f-%.1f %%)\n",
            g->o.exp, g->o.field, g->o.shooter ? "hand-written shooter" : "sslrl-server", goals,
            g->o.episodes, 100.0 * goals / g->o.episodes, 100 * lo, 100 * hi);
     for (int o = 1; o < SSLRL_OUTCOME_COUNT; o++)
-        if (counts[o] && o != SSLRL_OUTCOME_GOAL)
-            printf("  %-10s %d\n", sslrl_outcome_name((sslrl_outcome)o), counts[o]);
-    if (n_chance > 0) /* what the weights' value calibration promised, in its model world */
+        if (t->counts[o] && o != SSLRL_OUTCOME_GOAL)
+            printf("  %-10s %d\n", sslrl_outcome_name((sslrl_outcome)o), t->counts[o]);
+    printf("  failures without a kick: %d of %d\n", t->unkicked, g->o.episodes - goals);
+    if (t->n_chance > 0) /* what the weights' value calibration promised, in its model world */
         printf("  mean goal chance the server gave at the start: %.3f (%d episodes)\n",
-               chance / n_chance, n_chance);
+               t->chance / t->n_chance, t->n_chance);
 }
 
 int main(int argc, char **argv)
@@ -483,11 +498,10 @@ int main(int argc, char **argv)
         return rc == 1 ? 0 : rc;
     if (setup(&g) < 0)
         return 1;
-    int counts[SSLRL_OUTCOME_COUNT] = {0}, goals = 0, n_chance = 0;
-    double chance = 0;
-    rc = run(&g, counts, &goals, &chance, &n_chance);
+    tally t = {{0}, 0, 0, 0, 0};
+    rc = run(&g, &t);
     if (rc == 0)
-        report(&g, counts, goals, chance, n_chance);
+        report(&g, &t);
     if (g.csv)
         fclose(g.csv);
     if (g.tx && g.tx != g.rx)
