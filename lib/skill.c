@@ -460,7 +460,8 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
 
     /* 2. The kick, when it reaches the ball: followed once for all nine
      * kick actions with a round body, once each with a flat front. */
-    if (!s->kicked && sslrl_world_ball_at_kicker(&k->p, s->robot, s->ball)) {
+    const int kicks = !s->kicked && sslrl_world_ball_at_kicker(&k->p, s->robot, s->ball);
+    if (kicks) {
         if (k->p.robot_model == SSLRL_ROBOT_SSL) {
             rollouts += ssl_kicks(k, s, n_moving);
         } else {
@@ -529,8 +530,8 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
     describe_value(k, s, out);
     out->command = k->cmd[best];
     /* a kick action kicks only from the ball at the kicker (the step's
-     * rule); otherwise it only turns, and the command says so */
-    out->command.kick = best >= n_moving && !s->kicked && sslrl_world_ball_at_kicker(&k->p, s->robot, s->ball);
+     * rule, step 2); otherwise it only turns, and the command says so */
+    out->command.kick = best >= n_moving && kicks;
     out->n_rollouts = rollouts;
     return SSLRL_OK;
 }

@@ -1046,11 +1046,18 @@ static void keeper_move(const sslrl_world_params *p, sslrl_state *s, double dt)
         k[2] = 0;
 }
 
+/* The keeper queries' common start: (0, 0) into vel, and whether there
+ * is a keeper to ask about. */
+static int keeper_query(const sslrl_world_params *p, const sslrl_state *s, double dt, double vel[2])
+{
+    vel[0] = vel[1] = 0;
+    return p && s && s->keeper_mode != SSLRL_KEEPER_NONE && dt > 0;
+}
+
 void sslrl_world_keeper_velocity(const sslrl_world_params *p, const sslrl_state *s, double dt,
                                  double vel[2])
 {
-    vel[0] = vel[1] = 0;
-    if (!p || !s || s->keeper_mode == SSLRL_KEEPER_NONE || !(dt > 0))
+    if (!keeper_query(p, s, dt, vel))
         return;
     sslrl_state k = *s;
     keeper_move(p, &k, dt);
@@ -1061,10 +1068,8 @@ void sslrl_world_keeper_velocity(const sslrl_world_params *p, const sslrl_state 
 void sslrl_world_keeper_command(const sslrl_world_params *p, const sslrl_state *s, double dt,
                                 double vel[2])
 {
-    vel[0] = vel[1] = 0;
-    if (!p || !s || s->keeper_mode == SSLRL_KEEPER_NONE || !(dt > 0))
-        return;
-    keeper_wish(p, s, dt, vel);
+    if (keeper_query(p, s, dt, vel))
+        keeper_wish(p, s, dt, vel);
 }
 
 /* Moves the keeper by its velocity; a keeper that would leave its ground
