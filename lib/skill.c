@@ -259,14 +259,55 @@ static int kick_candidate(const sslrl_skill *k, const sslrl_state *nx, double *s
     return 1;
 }
 
+/* A kick from inside action a's hold. Only the first of the held steps is
+ * taken before the next decision, so a kick the lookahead counts on after
+ * the whole hold is one the robot never makes: the next decision plans
+ * another hold and again a kick after it, while the keeper closes the
+ * gap. Steps a from s one decision step at a time (a kick action only its
+ * first: held, it would not kick later) and, from each step before the
+ * hold's end whose kick could score, follows that kick; the first that
+ * scores sets q[a] to the cost of the steps before it. The next decision
+ * then finds that kick again, from the first step's state, and makes it.
+ * Returns the rollouts run. */
+static int early_kick(sslrl_skill *k, const sslrl_state *s, int a, int kick)
+{
+    const int steps = a >= kick ? 2 : k->e.hold;
+    sslrl_state at = *s, after;
+    int runs = 0, n1, followed;
+    double score;
+    sslrl__world_set_hold(k->w, 1);
+    for (int i = 1; i < steps; i++) {
+        sslrl_world_set_state(k->w, &at);
+        sslrl__experiment_step(&k->e, k->w, a, &n1, &followed);
+        sslrl_world_get_state(k->w, &at);
+        runs++;
+        if (at.outcome != SSLRL_OUTCOME_NONE)
+            break;
+        if (!kick_candidate(k, &at, &score))
+            continue;
+        sslrl__experiment_step(&k->e, k->w, kick, &n1, &followed);
+        sslrl_world_get_state(k->w, &after);
+        runs++;
+        if (after.outcome == SSLRL_OUTCOME_GOAL) {
+            const double q = i * sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
+            if (q < k->q[a])
+                k->q[a] = q;
+            break;
+        }
+    }
+    sslrl__world_set_hold(k->w, k->e.hold);
+    return runs;
+}
+
 /* For the (at most SSLRL_SKILL_KICK_CHECKS) best-aimed live next states
  * whose kick could score, follows that kick to its outcome; a scoring one
- * makes the next state's value 0 (known dynamics, not the net). While the
- * shield has ruled some next states out (`shielded`), a kick does not
- * rescue them: only the first of an action's held steps is taken, and a
- * robot that could not stop there must not count on kicking at exactly
- * that moment. Returns the rollouts run. */
-static int kick_checks(sslrl_skill *k, int n_live, int shielded)
+ * makes the next state's value 0 (known dynamics, not the net). With a
+ * hold of more than one step, the kicks from inside the hold too
+ * (early_kick). While the shield has ruled some next states out
+ * (`shielded`), a kick does not rescue them: only the first of an action's
+ * held steps is taken, and a robot that could not stop there must not
+ * count on kicking at exactly that moment. Returns the rollouts run. */
+static int kick_checks(sslrl_skill *k, const sslrl_state *s, int n_live, int shielded)
 {
     int n = 0;
     for (int i = 0; i < n_live; i++) {
@@ -276,8 +317,9 @@ static int kick_checks(sslrl_skill *k, int n_live, int shielded)
         if (kick_candidate(k, &k->next[a], &k->cand_score[n]))
             k->cand[n++] = a;
     }
-    int checks = n < SSLRL_SKILL_KICK_CHECKS ? n : SSLRL_SKILL_KICK_CHECKS;
+    const int checks = n < SSLRL_SKILL_KICK_CHECKS ? n : SSLRL_SKILL_KICK_CHECKS;
     const int kick = k->e.n_actions - SSLRL_N_OMEGAS;
+    int runs = checks;
     for (int c = 0; c < checks; c++) {
         int best = c; /* selection of the c-th best aim, lowest action on ties */
         for (int j = c + 1; j < n; j++)
@@ -297,8 +339,10 @@ static int kick_checks(sslrl_skill *k, int n_live, int shielded)
         sslrl_world_get_state(k->w, &after);
         if (after.outcome == SSLRL_OUTCOME_GOAL)
             k->q[a] = k->e.hold * sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
+        if (k->e.hold > 1)
+            runs += early_kick(k, s, a, kick);
     }
-    return checks;
+    return runs;
 }
 
 /* The SSL model's nine kick actions, the ball at the kicker: the kick's
@@ -508,7 +552,7 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
         k->q[k->idx[k->net_of[j]]] = step_cost + k->gamma * k->y[j];
 
     /* 5. Next states from which a kick would score are worth 0 after them. */
-    rollouts += kick_checks(k, n_live, n_safe > 0 && n_safe < n_live);
+    rollouts += kick_checks(k, s, n_live, n_safe > 0 && n_safe < n_live);
 
     int best = 0;
     for (int a = 1; a < n_act; a++)

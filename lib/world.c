@@ -23,8 +23,8 @@
 #define SSL_ROBOT_ACCEL 2.3
 #define SSL_ROBOT_ALPHA 33.0
 #define SSL_BALL_ROLL_DECEL 0.70
-#define SSL_BALL_SLIDE_DECEL 8.55
-#define SSL_BALL_SPIN_GAIN 2.5
+#define SSL_BALL_SLIDE_DECEL 13.97
+#define SSL_BALL_SPIN_GAIN 2.333
 #define SSL_BALL_DRAG 0.0
 #define SSL_ROBOT_FRICTION 0.8
 #define SSL_ROBOT_RESTITUTION 0.16
@@ -1074,14 +1074,31 @@ void sslrl_world_keeper_command(const sslrl_world_params *p, const sslrl_state *
 
 /* Moves the keeper by its velocity; a keeper that would leave its ground
  * (the goal mouth for the confined one, the defense area for the smarter
- * one) stops at its edge instead. */
+ * one) stops at its edge instead: the confined one stops, the smarter one
+ * loses only the part of its velocity that points out of the area and
+ * slides on along the border, as a robot would. */
 static void keeper_advance(const sslrl_world_params *p, sslrl_state *s, double dt)
 {
     double *k = s->keeper, gw = p->field.goal_width / 2;
     double x = k[0] + k[2] * dt, y = k[1] + k[3] * dt;
     if (s->keeper_mode == SSLRL_KEEPER_SMARTER && !sslrl_field_in_defense(&p->field, x, y)) {
-        sslrl_field_defense_border(&p->field, x, y, &x, &y);
-        k[2] = k[3] = 0;
+        double bx, by;
+        sslrl_field_defense_border(&p->field, x, y, &bx, &by);
+        /* keep the velocity along the border, lose the part across it */
+        double nx = x - bx, ny = y - by, nn = sqrt(nx * nx + ny * ny);
+        if (nn > 1e-12) {
+            nx /= nn;
+            ny /= nn;
+            double vn = k[2] * nx + k[3] * ny;
+            if (vn > 0) {
+                k[2] -= vn * nx;
+                k[3] -= vn * ny;
+            }
+        } else {
+            k[2] = k[3] = 0;
+        }
+        x = bx;
+        y = by;
     } else if (s->keeper_mode == SSLRL_KEEPER_CONFINED && fabs(y) > gw) {
         y = y > 0 ? gw : -gw;
         k[3] = 0;

@@ -453,6 +453,57 @@ static void test_kick_command_only_at_the_kicker(void **st)
     sslrl_skill_destroy(k);
 }
 
+typedef struct early_plan {
+    sslrl_skill *check; /* a second handle: the played one's arrays stay */
+    int plans;          /* decisions counting on a kick inside the hold */
+} early_plan;
+
+/* A decision worth i steps' cost (0 < i < hold) counts on a kick after i
+ * steps of its action: the world must hold it to that. */
+static void check_early_kick(void *user, const sslrl_state *s, const sslrl_decision *d, int a)
+{
+    early_plan *c = user;
+    const sslrl_experiment *e = sslrl_skill_experiment(c->check);
+    const double step = sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
+    const int i = (int)lround(d->value / step);
+    if (d->value <= 0 || i >= e->hold)
+        return;
+    assert_true(fabs(d->value - i * step) < 1e-12);
+    sslrl_state at = *s, after;
+    for (int j = 0; j < i; j++) {
+        assert_int_equal(sslrl_skill_transition(c->check, &at, a, &at), SSLRL_OK);
+        assert_int_equal(at.outcome, SSLRL_OUTCOME_NONE);
+    }
+    sslrl_decision kick;
+    assert_int_equal(sslrl_skill_decide(c->check, &at, &kick), SSLRL_OK);
+    assert_true(kick.value == 0 && kick.command.kick);
+    assert_int_equal(sslrl_skill_transition(c->check, &at, kick.action, &after), SSLRL_OK);
+    assert_int_equal(after.outcome, SSLRL_OUTCOME_GOAL);
+    c->plans++;
+}
+
+static void test_early_kick_scores(void **st)
+{
+    (void)st;
+    sslrl_skill *k = NULL;
+    early_plan c = {NULL, 0};
+    char err[256];
+    assert_int_equal(sslrl_skill_load("weights/divb-ssl/exp4.sslrlw", 4, &k, NULL, err, sizeof err), SSLRL_OK);
+    assert_int_equal(sslrl_skill_load("weights/divb-ssl/exp4.sslrlw", 4, &c.check, NULL, err, sizeof err),
+                     SSLRL_OK);
+    assert_true(sslrl_skill_experiment(k)->hold > 1);
+    for (uint64_t i = 0; i < 5; i++) {
+        sslrl_state fin;
+        int steps;
+        assert_int_equal(sslrl_skill_play(k, SSLRL_TEST_SEED_BASE + i, 0, NULL, check_early_kick, &c, &fin, &steps),
+                         SSLRL_OK);
+    }
+    print_message("decisions counting on a kick inside the hold: %d\n", c.plans);
+    assert_true(c.plans > 0);
+    sslrl_skill_destroy(k);
+    sslrl_skill_destroy(c.check);
+}
+
 static void test_calibration_reads_the_value(void **st)
 {
     (void)st;
@@ -614,6 +665,7 @@ int main(void)
         cmocka_unit_test(test_q_and_argmin_led),
         cmocka_unit_test(test_scoring_kick_is_chosen),
         cmocka_unit_test(test_kick_command_only_at_the_kicker),
+        cmocka_unit_test(test_early_kick_scores),
         cmocka_unit_test(test_calibration_reads_the_value),
         cmocka_unit_test(test_errors),
         cmocka_unit_test(test_two_threads),

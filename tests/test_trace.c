@@ -13,6 +13,7 @@
 
 #include "../tools/grsim_wire.h"
 #include "../tools/trace.h"
+#include "sslrl/experiment.h"
 
 #define DATA "tests/data/"
 
@@ -110,6 +111,129 @@ static void test_trace_errors(void **state)
     fclose(f);
     assert_int_equal(trace_load("build/bad-trace.csv", &t, err, sizeof err), -1);
     assert_non_null(strstr(err, "not a trace row"));
+}
+
+/* ---- kicked balls ------------------------------------------------------------- */
+
+static void load_kicks(kick_set *ks)
+{
+    char err[256];
+    ks->k = NULL;
+    ks->n = 0;
+    if (kicks_load(DATA "grsim_kicks.csv", ks, err, sizeof err) != 0)
+        fail_msg("%s", err);
+}
+
+/* The held-out kicks (not those the ball's slide was fitted to), followed
+ * open loop from the kick decision: the bars of docs/MODEL.md. The slide of
+ * the one-step fit, which never sees a ball slide for more than one step,
+ * misses them. */
+static void test_kicked_ball_follows_grsim(void **state)
+{
+    (void)state;
+    kick_set ks;
+    load_kicks(&ks);
+    sslrl_world_params p;
+    sslrl_world_params_init(&p, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL);
+    kick_errors e, before;
+    assert_int_equal(kicks_replay(&ks, &p, &e), 0);
+    const path_errors *b = &e.ball;
+    print_message("%d kicks, %d steps: ball median %.1f p90 %.1f mm, after 10 steps %.1f mm (%d); "
+                  "keeper median %.1f p90 %.1f mm\n",
+                  e.kicks, b->steps, 1e3 * b->median, 1e3 * b->p90, 1e3 * b->at[1], b->n_at[1],
+                  1e3 * e.keeper.median, 1e3 * e.keeper.p90);
+    assert_true(e.kicks >= 50 && b->n_at[1] >= 30);
+    assert_true(b->median <= 0.025 && b->p90 <= 0.05 && b->at[1] <= 0.04);
+    p.ball_slide_decel = 8.55;
+    p.ball_spin_gain = 2.5;
+    assert_int_equal(kicks_replay(&ks, &p, &before), 0);
+    print_message("with the one-step fit's slide: ball median %.1f p90 %.1f mm, after 10 steps %.1f mm\n",
+                  1e3 * before.ball.median, 1e3 * before.ball.p90, 1e3 * before.ball.at[1]);
+    assert_true(before.ball.at[1] > 0.06 && before.ball.median > 2 * b->median);
+    kicks_free(&ks);
+}
+
+/* A kick cut out of a bridge CSV: the decision row of a kick action with
+ * the ball at the kicker, the frame after it (the kick fired), then every
+ * third frame until the ball nears the keeper. */
+static void test_kicks_cut_and_round_trip(void **state)
+{
+    (void)state;
+    sslrl_world_params p;
+    sslrl_world_params_init(&p, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL);
+    sslrl_experiment e;
+    assert_int_equal(sslrl_experiment_for_world(4, &p, &e), 0);
+    const int kick = e.n_actions - SSLRL_N_OMEGAS + 4, walk = 0;
+    const double bx = p.kicker_distance + p.ball_radius;
+    FILE *f = fopen("build/bridge-kick.csv", "w");
+    assert_non_null(f);
+    fprintf(f, "seed,frame,bx,by,rx,ry,rh,kx,ky,kick_armed,bvx,bvy,rvx,rvy,romega,kvx,kvy,touch,kicked,action,value\n");
+    for (int fr = 10; fr <= 40; fr++) {
+        const double x = fr == 10 ? bx : bx + 0.1 * (fr - 10); /* 6 m/s from frame 11 */
+        fprintf(f, "7,%d,%.4f,0,0,0,0,%.4f,0,0,0,0,0,0,0,0,0,0.1,0,%d,0.2\n", fr, x, 1.6,
+                fr == 10 ? kick : fr == 25 ? walk : -1);
+    }
+    fclose(f);
+    kick_set ks = {NULL, 0};
+    char err[256];
+    assert_int_equal(kicks_from_bridge("build/bridge-kick.csv", 4, &p, &ks, err, sizeof err), 0);
+    assert_int_equal(ks.n, 1);
+    const kick_path *k = &ks.k[0];
+    /* frames 13, 16, 19 and 22; at frame 25 the ball is within 0.25 m of the keeper at 1.6 m */
+    assert_int_equal(k->n, 4);
+    assert_true(fabs(k->ball[0][0] - (bx + 0.3)) < 1e-4 && fabs(k->ball[3][0] - (bx + 1.2)) < 1e-4);
+    assert_true(k->cmd.kick == 1 && k->start.keeper_mode == SSLRL_KEEPER_SMARTER);
+    assert_true(k->start.keeper[0] == 1.6 && fabs(k->keeper[3][0] - 1.6) < 1e-9);
+    assert_true(fabs(k->start.time - 9 / 60.0) < 1e-12 && k->start.touch_time == 0.1);
+    assert_int_equal(kicks_save("build/kicks.csv", &ks), 0);
+    kick_set back = {NULL, 0};
+    assert_int_equal(kicks_load("build/kicks.csv", &back, err, sizeof err), 0);
+    assert_int_equal(back.n, 1);
+    assert_int_equal(back.k[0].n, 4);
+    assert_true(back.k[0].seed == 7 && back.k[0].ball[3][0] == k->ball[3][0]);
+    assert_true(back.k[0].cmd.omega == k->cmd.omega && back.k[0].start.ball[0] == k->start.ball[0]);
+    kicks_free(&back);
+    kicks_free(&ks);
+    assert_int_equal(kicks_from_bridge("build/bridge-kick.csv", 9, &p, &ks, err, sizeof err), -1);
+    assert_non_null(strstr(err, "no such experiment"));
+}
+
+static void test_kicks_errors(void **state)
+{
+    (void)state;
+    sslrl_world_params p;
+    sslrl_world_params_init(&p, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL);
+    kick_set ks = {NULL, 0};
+    char err[256];
+    assert_int_equal(kicks_load(DATA "no-such-kicks.csv", &ks, err, sizeof err), -1);
+    assert_non_null(strstr(err, "cannot open"));
+    assert_int_equal(kicks_from_bridge(DATA "no-such-run.csv", 4, &p, &ks, err, sizeof err), -1);
+    assert_non_null(strstr(err, "cannot open"));
+    /* a kick's 23 numbers before its step count: seed, state, command, keeper, clock */
+#define HEAD "1,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,"
+    static const char *bad[] = {
+        HEAD "2,0.5,0,0,0\n",             /* two steps promised, one given */
+        HEAD "0\n",                       /* no step */
+        HEAD "1,0.5,nan,0,0\n",           /* not a number */
+        HEAD "1,0.5,0,0,0,9\n",           /* more than promised */
+        "1,0,0,0,0,0,0,0,0,0,0,0,0,0,7,0,0,0,0,0,0,0,0,1,0.5,0,0,0\n", /* no such keeper */
+        "1,0,0\n",                        /* cut short */
+    };
+#undef HEAD
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        FILE *f = fopen("build/bad-kicks.csv", "w");
+        assert_non_null(f);
+        fprintf(f, "# a comment\n%s", bad[i]);
+        fclose(f);
+        assert_int_equal(kicks_load("build/bad-kicks.csv", &ks, err, sizeof err), -1);
+        assert_non_null(strstr(err, ":2: not a kick"));
+    }
+    FILE *f = fopen("build/bad-run.csv", "w");
+    assert_non_null(f);
+    fprintf(f, "seed,frame\n1,2,oops\n");
+    fclose(f);
+    assert_int_equal(kicks_from_bridge("build/bad-run.csv", 4, &p, &ks, err, sizeof err), -1);
+    assert_non_null(strstr(err, ":2: not an sslrl-grsim --csv row"));
 }
 
 /* ---- the wire codec ------------------------------------------------------------ */
@@ -323,6 +447,9 @@ int main(void)
         cmocka_unit_test(test_ssl_model_side_push),
         cmocka_unit_test(test_paper_model_does_not),
         cmocka_unit_test(test_trace_errors),
+        cmocka_unit_test(test_kicked_ball_follows_grsim),
+        cmocka_unit_test(test_kicks_cut_and_round_trip),
+        cmocka_unit_test(test_kicks_errors),
         cmocka_unit_test(test_vision_decode),
         cmocka_unit_test(test_vision_damaged),
         cmocka_unit_test(test_command_encode),

@@ -656,6 +656,32 @@ static void test_smarter_keeper_comes_out(void **st)
     sslrl_world_destroy(w);
 }
 
+/* A smarter keeper that runs into its area's border stops going out, not
+ * along it: it keeps the velocity along the border, as a robot does. */
+static void test_smarter_keeper_slides_along_border(void **st)
+{
+    (void)st;
+    const double front = P.field.length / 2 - P.field.defense_radius; /* the flat front */
+    sslrl_state s = base_state();
+    s.keeper_mode = SSLRL_KEEPER_SMARTER;
+    s.keeper[0] = front;
+    s.keeper[1] = 0;
+    s.keeper[2] = -0.5; /* out of the area, */
+    s.keeper[3] = 0.8;  /* and along its front */
+    s.ball[0] = front - 1.5;
+    s.ball[1] = 0.5;
+    sslrl_world *w = make(&s);
+    sslrl_command idle = {0, 0, 0, 0};
+    sslrl_world_step(w, &idle);
+    sslrl_world_get_state(w, &s);
+    assert_true(sslrl_field_in_defense(&P.field, s.keeper[0], s.keeper[1]));
+    print_message("keeper (%.4f, %.4f) moving (%.3f, %.3f)\n", s.keeper[0], s.keeper[1], s.keeper[2], s.keeper[3]);
+    assert_true(s.keeper[0] >= front - 1e-9 && s.keeper[2] >= -1e-9);
+    assert_true(s.keeper[1] > 0.02 && s.keeper[1] < P.field.defense_stretch / 2);
+    assert_true(s.keeper[3] > 0.3);
+    sslrl_world_destroy(w);
+}
+
 static void test_smarter_keeper_blocks_slow_shot(void **st)
 {
     (void)st;
@@ -1023,6 +1049,7 @@ int main(void)
         cmocka_unit_test(test_robot_motion_closed_form),
         cmocka_unit_test(test_confined_keeper_stays_on_line),
         cmocka_unit_test(test_smarter_keeper_comes_out),
+        cmocka_unit_test(test_smarter_keeper_slides_along_border),
         cmocka_unit_test(test_smarter_keeper_blocks_slow_shot),
         cmocka_unit_test(test_keeper_command_stops_at_target),
         cmocka_unit_test(test_same_seed_same_episode),

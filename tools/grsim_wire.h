@@ -12,6 +12,7 @@
 #ifndef SSLRL_GRSIM_WIRE_H
 #define SSLRL_GRSIM_WIRE_H
 
+#include <math.h>
 #include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -21,6 +22,8 @@
 #define GRSIM_VISION_GROUP "224.5.23.2"
 #define GRSIM_VISION_PORT 10020
 #define GRSIM_COMMAND_PORT 20011
+#define GRSIM_FPS 60.0                /* every frame is 1/60 s of simulated time */
+#define GRSIM_FRAMES_PER_DECISION 3   /* 3 x 1/60 s = one 50 ms decision */
 
 typedef struct grsim_robot {
     int id;
@@ -140,6 +143,14 @@ static inline double grsim_command_heading(double h, double w, double omega, dou
 static inline double grsim_velocity3(double a, double b, double c, double fps)
 {
     return (3 * a - 4 * b + c) * fps / 2;
+}
+
+/* A kick asked for at kick_speed has fired once the ball moved faster than
+ * half of that over one frame (before and after: its positions). */
+static inline int grsim_kick_fired(const double before[2], const double after[2], double kick_speed)
+{
+    const double dx = after[0] - before[0], dy = after[1] - before[1];
+    return sqrt(dx * dx + dy * dy) * GRSIM_FPS > 0.5 * kick_speed;
 }
 
 #endif

@@ -25,7 +25,7 @@
 #include "sslrl/world.h"
 #include "tool_common.h"
 
-#define FRAMES_PER_DECISION 3 /* 3 x 1/60 s = one 50 ms decision */
+#define FRAMES_PER_DECISION GRSIM_FRAMES_PER_DECISION
 #define SETTLE_FRAMES 12
 #define SEGMENT_KINDS 7 /* kind 6 only with --kind 6: the cycle stays that of the committed traces */
 #define CYCLE_KINDS 6

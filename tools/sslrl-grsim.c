@@ -26,8 +26,8 @@
 #include "sslrl_dmm.h"
 #include "tool_common.h"
 
-#define FPS 60.0                 /* grSim: every frame is 1/60 s of simulated time */
-#define FRAMES_PER_DECISION 3    /* one 50 ms decision */
+#define FPS GRSIM_FPS
+#define FRAMES_PER_DECISION GRSIM_FRAMES_PER_DECISION
 #define SETTLE_FRAMES 20         /* after a placement */
 #define REPLY_TIMEOUT_MS 40
 
@@ -235,6 +235,25 @@ static sslrl_outcome judge(const bridge *g, const sslrl_state *s)
     return o;
 }
 
+/* One frame of --csv: the state the bridge saw (before the frame's
+ * commands), whether the kick was armed, and the frame's decision: the
+ * chosen action and its value, action -1 when no decision was asked for in
+ * this frame (or none came). */
+static const char csv_header[] = "seed,frame,bx,by,rx,ry,rh,kx,ky,kick_armed,bvx,bvy,rvx,rvy,"
+                                 "romega,kvx,kvy,touch,kicked,action,value\n";
+
+static void write_csv_row(bridge *g, uint64_t seed, int frame, const sslrl_state *s, int armed,
+                          int action)
+{
+    fprintf(g->csv,
+            "%llu,%d,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%d,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,"
+            "%.4f,%d,%d,%.5f\n",
+            (unsigned long long)seed, frame, s->ball[0], s->ball[1], s->robot[0], s->robot[1],
+            s->robot[2], s->keeper[0], s->keeper[1], armed, s->ball[2], s->ball[3],
+            s->robot_vel[0], s->robot_vel[1], s->robot_vel[2], s->keeper[2], s->keeper[3],
+            s->touch_time, s->kicked, action, action >= 0 ? g->reply.value : 0.0);
+}
+
 static int play_episode(bridge *g, uint64_t seed, episode_result *res)
 {
     sslrl_state start, s;
@@ -272,6 +291,7 @@ static int play_episode(bridge *g, uint64_t seed, episode_result *res)
             res->outcome = o;
             break;
         }
+        int decided = -1;
         if (frame % FRAMES_PER_DECISION == 0) {
             res->decisions++;
             double vx = 0, vy = 0;
@@ -293,6 +313,7 @@ static int play_episode(bridge *g, uint64_t seed, episode_result *res)
                 omega = g->reply.omega;
                 kick = g->reply.kick;
                 kick_speed = g->reply.kick_speed;
+                decided = g->reply.action;
             } else {
                 res->missed++; /* no answer in time: keep the last command */
                 vx = speed * cos(field_dir);
@@ -312,21 +333,19 @@ static int play_episode(bridge *g, uint64_t seed, episode_result *res)
             command(g, g->o.keeper_id, !g->o.yellow, kv[0], kv[1], 0,
                     g->keeper.n ? g->keeper.x[0][2] : M_PI, 0);
         }
-        double bx = s.ball[0], by = s.ball[1];
+        const double before[2] = {s.ball[0], s.ball[1]};
         if (see(g) < 0)
             return -1;
         frame++;
         /* The kick has fired once the ball jumps away: stop asking. */
-        if (armed && hypot(g->ball.x[0][0] - bx, g->ball.x[0][1] - by) * FPS > 0.5 * kick_speed) {
+        if (armed && grsim_kick_fired(before, g->ball.x[0], kick_speed)) {
             armed = 0;
             kicked = 1;
             if (touch < 0)
                 touch = frame / FPS;
         }
         if (g->csv)
-            fprintf(g->csv, "%llu,%d,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%d\n",
-                    (unsigned long long)seed, frame, s.ball[0], s.ball[1], s.robot[0], s.robot[1],
-                    s.robot[2], s.keeper[0], s.keeper[1], armed);
+            write_csv_row(g, seed, frame, &s, armed, decided);
     }
     command(g, g->o.robot_id, g->o.yellow, 0, 0, 0, 0, 0);
     res->time = s.time;
@@ -346,7 +365,9 @@ static void usage(FILE *f)
                "grSim through sslrl-server (or the hand-written shooter), judged by the\n"
                "project's terminal rules. The agent attacks the goal at +x; the keeper is\n"
                "robot --keeper-id of the other team. Defaults: -n 200, divb, robot 0 blue,\n"
-               "the server's default URLs and channels.\n");
+               "the server's default URLs and channels. --csv writes every frame: the state\n"
+               "the bridge saw, whether the kick was armed, and the frame's decision\n"
+               "(action, value; -1 when none); sslrl-trace --cut-kicks reads it.\n");
 }
 
 static int parse(int argc, char **argv, options *o)
@@ -428,7 +449,7 @@ static int setup(bridge *g)
         return -1;
     }
     if (g->csv)
-        fprintf(g->csv, "seed,frame,bx,by,rx,ry,rh,kx,ky,kick_armed\n");
+        fputs(csv_header, g->csv);
     return 0;
 }
 

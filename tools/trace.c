@@ -2,6 +2,7 @@
 #include "trace.h"
 
 #include "grsim_wire.h"
+#include "sslrl/experiment.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -189,5 +190,295 @@ int trace_replay(const trace *t, const sslrl_world_params *p, trace_errors *e, s
     quantiles(eb, t->n, &e->ball_median, &e->ball_p90, &e->ball_max);
     quantiles(em, nm, &e->moving_ball_median, &e->moving_ball_p90, NULL);
     free(er);
+    return 0;
+}
+
+/* ---- kicked balls ------------------------------------------------------------- */
+
+/* One frame of sslrl-grsim --csv. */
+typedef struct bridge_row {
+    unsigned long long seed;
+    int frame, armed, kicked, action;
+    double ball[4], robot[6], keeper[4], touch;
+} bridge_row;
+
+static int parse_bridge_row(const char *line, bridge_row *r)
+{
+    double value;
+    return sscanf(line,
+                  "%llu,%d,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%d,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%d,%d,%lf",
+                  &r->seed, &r->frame, &r->ball[0], &r->ball[1], &r->robot[0], &r->robot[1],
+                  &r->robot[2], &r->keeper[0], &r->keeper[1], &r->armed, &r->ball[2], &r->ball[3],
+                  &r->robot[3], &r->robot[4], &r->robot[5], &r->keeper[2], &r->keeper[3], &r->touch,
+                  &r->kicked, &r->action, &value) == 21;
+}
+
+/* Adds a copy of *k to *ks. Returns 0 or -1 (out of memory). */
+static int kicks_append(kick_set *ks, const kick_path *k)
+{
+    if ((ks->n & (ks->n - 1)) == 0) { /* capacity: powers of two */
+        kick_path *m = realloc(ks->k, (size_t)(ks->n ? 2 * ks->n : 1) * sizeof *m);
+        if (!m)
+            return -1;
+        ks->k = m;
+    }
+    ks->k[ks->n++] = *k;
+    return 0;
+}
+
+/* The path of a kick decided at rows[i], or 0 if it is not one. */
+static int cut_kick(const bridge_row *rows, int n, int i, const sslrl_experiment *e,
+                    const sslrl_world_params *p, kick_path *k)
+{
+    const bridge_row *r = &rows[i];
+    if (!sslrl_experiment_is_kick(e, r->action) || r->kicked || i + 1 >= n ||
+        rows[i + 1].seed != r->seed || rows[i + 1].frame != r->frame + 1)
+        return 0;
+    memset(k, 0, sizeof *k);
+    k->seed = r->seed;
+    sslrl_state *s = &k->start;
+    if (sslrl_experiment_start(e, p, r->seed, s) != 0) /* the keeper's mode and home */
+        return 0;
+    memcpy(s->ball, r->ball, sizeof r->ball);
+    sslrl_state_assume_rolling(s);
+    memcpy(s->robot, r->robot, 3 * sizeof r->robot[0]);
+    memcpy(s->robot_vel, r->robot + 3, 3 * sizeof r->robot[0]);
+    if (s->keeper_mode != SSLRL_KEEPER_NONE)
+        memcpy(s->keeper, r->keeper, sizeof r->keeper);
+    s->time = (r->frame - 1) / GRSIM_FPS; /* a row's frame counts the frame it saw */
+    s->touch_time = r->touch >= 0 ? r->touch : s->time;
+    if (!sslrl_world_ball_at_kicker(p, s->robot, s->ball) ||
+        !grsim_kick_fired(r->ball, rows[i + 1].ball, sslrl_world_kick_speed(p)) ||
+        sslrl_experiment_action(e, r->action, &k->cmd) != 0)
+        return 0;
+    k->cmd.kick = 1;
+    const double xl = p->field.length / 2 - 0.1, yl = p->field.width / 2 - 0.1;
+    for (int j = i + 1; j < n && rows[j].seed == r->seed && k->n < KICK_PATH_STEPS; j++) {
+        const bridge_row *b = &rows[j];
+        if ((b->frame - r->frame) % GRSIM_FRAMES_PER_DECISION != 0)
+            continue;
+        if (b->frame != r->frame + GRSIM_FRAMES_PER_DECISION * (k->n + 1) || fabs(b->ball[0]) > xl || fabs(b->ball[1]) > yl ||
+            (s->keeper_mode != SSLRL_KEEPER_NONE &&
+             hypot(b->ball[0] - b->keeper[0], b->ball[1] - b->keeper[1]) < 0.25))
+            break;
+        memcpy(k->ball[k->n], b->ball, sizeof k->ball[0]);
+        memcpy(k->keeper[k->n], b->keeper, sizeof k->keeper[0]);
+        k->n++;
+    }
+    return k->n >= 3;
+}
+
+int kicks_from_bridge(const char *path, int exp, const sslrl_world_params *p, kick_set *ks,
+                      char *err, size_t errlen)
+{
+    sslrl_experiment e;
+    if (sslrl_experiment_for_world(exp, p, &e) != 0) {
+        snprintf(err, errlen, "experiment %d: no such experiment", exp);
+        return -1;
+    }
+    FILE *f = fopen(path, "r");
+    if (!f) {
+        snprintf(err, errlen, "%s: cannot open", path);
+        return -1;
+    }
+    int n = 0, cap = 0, lineno = 0, rc = 0;
+    bridge_row *rows = NULL;
+    char line[512];
+    while (fgets(line, sizeof line, f)) {
+        lineno++;
+        if (strncmp(line, "seed,", 5) == 0)
+            continue;
+        if (n == cap) {
+            bridge_row *m = realloc(rows, (size_t)(cap ? 2 * cap : 4096) * sizeof *m);
+            if (!m) {
+                snprintf(err, errlen, "%s: out of memory", path);
+                rc = -1;
+                break;
+            }
+            rows = m;
+            cap = cap ? 2 * cap : 4096;
+        }
+        if (!parse_bridge_row(line, &rows[n])) {
+            snprintf(err, errlen, "%s:%d: not an sslrl-grsim --csv row", path, lineno);
+            rc = -1;
+            break;
+        }
+        n++;
+    }
+    fclose(f);
+    kick_path k;
+    for (int i = 0; rc == 0 && i < n; i++)
+        if (cut_kick(rows, n, i, &e, p, &k) && kicks_append(ks, &k) != 0) {
+            snprintf(err, errlen, "%s: out of memory", path);
+            rc = -1;
+        }
+    free(rows);
+    return rc;
+}
+
+#define KICK_HEAD 24 /* numbers before a kick's path */
+
+int kicks_save(const char *path, const kick_set *ks)
+{
+    FILE *f = fopen(path, "w");
+    if (!f)
+        return -1;
+    fprintf(f, "# kicked balls in grSim (sslrl-trace --cut-kicks): seed, the kick decision's ball "
+               "x y vx vy, robot x y heading vx vy omega, command theta v omega, keeper mode x y vx "
+               "vy, keeper home x y, time, touch time, n, then the ball's and the keeper's x y after "
+               "each of n 50 ms steps\n");
+    for (int i = 0; i < ks->n; i++) {
+        const kick_path *k = &ks->k[i];
+        const sslrl_state *s = &k->start;
+        fprintf(f, "%llu,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%d,%.4f,%.4f,"
+                   "%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%d",
+                k->seed, s->ball[0], s->ball[1], s->ball[2], s->ball[3], s->robot[0], s->robot[1],
+                s->robot[2], s->robot_vel[0], s->robot_vel[1], s->robot_vel[2], k->cmd.theta, k->cmd.v,
+                k->cmd.omega, s->keeper_mode, s->keeper[0], s->keeper[1], s->keeper[2], s->keeper[3],
+                s->keeper_home[0], s->keeper_home[1], s->time, s->touch_time, k->n);
+        for (int j = 0; j < k->n; j++)
+            fprintf(f, ",%.4f,%.4f,%.4f,%.4f", k->ball[j][0], k->ball[j][1], k->keeper[j][0],
+                    k->keeper[j][1]);
+        fprintf(f, "\n");
+    }
+    return fclose(f) == 0 ? 0 : -1;
+}
+
+/* Reads the next comma-separated number of *s. */
+static int next_number(const char **s, double *v)
+{
+    char *end;
+    *v = strtod(*s, &end);
+    if (end == *s || !isfinite(*v) || (*end != ',' && *end != '\n' && *end != '\0'))
+        return 0;
+    *s = *end == ',' ? end + 1 : end;
+    return 1;
+}
+
+static int parse_kick(const char *line, kick_path *k)
+{
+    memset(k, 0, sizeof *k);
+    double v[KICK_HEAD];
+    const char *s = line;
+    for (int i = 0; i < KICK_HEAD; i++)
+        if (!next_number(&s, &v[i]))
+            return 0;
+    const double n = v[KICK_HEAD - 1];
+    if (v[0] < 0 || n < 1 || n > KICK_PATH_STEPS || n != floor(n) ||
+        (v[14] != SSLRL_KEEPER_NONE && v[14] != SSLRL_KEEPER_CONFINED && v[14] != SSLRL_KEEPER_SMARTER))
+        return 0;
+    k->seed = (unsigned long long)v[0];
+    sslrl_state *st = &k->start;
+    memcpy(st->ball, v + 1, 4 * sizeof v[0]);
+    sslrl_state_assume_rolling(st);
+    memcpy(st->robot, v + 5, 3 * sizeof v[0]);
+    memcpy(st->robot_vel, v + 8, 3 * sizeof v[0]);
+    k->cmd = (sslrl_command){v[11], v[12], v[13], 1};
+    st->keeper_mode = (int)v[14];
+    memcpy(st->keeper, v + 15, 4 * sizeof v[0]);
+    memcpy(st->keeper_home, v + 19, 2 * sizeof v[0]);
+    st->time = v[21];
+    st->touch_time = v[22];
+    k->n = (int)n;
+    for (int j = 0; j < k->n; j++)
+        if (!next_number(&s, &k->ball[j][0]) || !next_number(&s, &k->ball[j][1]) ||
+            !next_number(&s, &k->keeper[j][0]) || !next_number(&s, &k->keeper[j][1]))
+            return 0;
+    return *s == '\0' || *s == '\n';
+}
+
+int kicks_load(const char *path, kick_set *ks, char *err, size_t errlen)
+{
+    FILE *f = fopen(path, "r");
+    if (!f) {
+        snprintf(err, errlen, "%s: cannot open", path);
+        return -1;
+    }
+    char line[4096];
+    int lineno = 0, had = ks->n;
+    kick_path k;
+    while (fgets(line, sizeof line, f)) {
+        lineno++;
+        if (line[0] == '#' || line[0] == '\n')
+            continue;
+        if (!parse_kick(line, &k) || kicks_append(ks, &k) != 0) {
+            snprintf(err, errlen, "%s:%d: not a kick", path, lineno);
+            kicks_free(ks);
+            fclose(f);
+            return -1;
+        }
+    }
+    fclose(f);
+    if (ks->n == had) {
+        snprintf(err, errlen, "%s: no kick", path);
+        return -1;
+    }
+    return 0;
+}
+
+void kicks_free(kick_set *ks)
+{
+    free(ks->k);
+    ks->k = NULL;
+    ks->n = 0;
+}
+
+/* Adds the error d after `step` steps to e (err: its list of errors). */
+static void path_add(path_errors *e, double *err, int step, double d)
+{
+    static const int at[3] = {5, 10, 15};
+    err[e->steps++] = d;
+    e->mean += d;
+    for (int a = 0; a < 3; a++)
+        if (step == at[a]) {
+            e->at[a] += d;
+            e->n_at[a]++;
+        }
+}
+
+static void path_finish(path_errors *e, double *err)
+{
+    e->mean = e->steps ? e->mean / e->steps : 0;
+    for (int a = 0; a < 3; a++)
+        e->at[a] = e->n_at[a] ? e->at[a] / e->n_at[a] : 0;
+    quantiles(err, e->steps, &e->median, &e->p90, &e->max);
+}
+
+int kicks_replay(const kick_set *ks, const sslrl_world_params *p, kick_errors *e)
+{
+    sslrl_world *w;
+    if (sslrl_world_create(p, &w) != 0)
+        return -1;
+    const size_t most = (size_t)(ks->n ? ks->n : 1) * KICK_PATH_STEPS;
+    double *eb = malloc(2 * most * sizeof *eb);
+    if (!eb) {
+        sslrl_world_destroy(w);
+        return -1;
+    }
+    double *ek = eb + most;
+    memset(e, 0, sizeof *e);
+    e->kicks = ks->n;
+    const sslrl_command still = {0, 0, 0, 0};
+    for (int i = 0; i < ks->n; i++) {
+        const kick_path *k = &ks->k[i];
+        const int keeper = k->start.keeper_mode != SSLRL_KEEPER_NONE;
+        sslrl_state s;
+        if (sslrl_world_set_state(w, &k->start) != 0)
+            continue;
+        for (int j = 0; j < k->n; j++) {
+            sslrl_world_step(w, j == 0 ? &k->cmd : &still);
+            sslrl_world_get_state(w, &s);
+            path_add(&e->ball, eb, j + 1, hypot(s.ball[0] - k->ball[j][0], s.ball[1] - k->ball[j][1]));
+            if (keeper)
+                path_add(&e->keeper, ek, j + 1,
+                         hypot(s.keeper[0] - k->keeper[j][0], s.keeper[1] - k->keeper[j][1]));
+            if (s.outcome != SSLRL_OUTCOME_NONE)
+                break;
+        }
+    }
+    sslrl_world_destroy(w);
+    path_finish(&e->ball, eb);
+    path_finish(&e->keeper, ek);
+    free(eb);
     return 0;
 }

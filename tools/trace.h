@@ -1,6 +1,8 @@
 /* trace.h - grSim traces (sslrl-grsim-record) cut into 50 ms steps and
  * replayed through a world model: the one-step prediction error that
- * tests/test_trace.c asserts and docs/MODEL.md reports. */
+ * tests/test_trace.c asserts and docs/MODEL.md reports. And kicked balls
+ * in grSim (cut from sslrl-grsim --csv) followed open loop, from the kick
+ * decision on, through a world model: the kicked ball's path error. */
 #ifndef SSLRL_TRACE_H
 #define SSLRL_TRACE_H
 
@@ -42,5 +44,60 @@ typedef struct trace_errors {
  * rule ends them). If pred is not NULL it receives the n predicted end
  * states. Returns 0 or -1. */
 int trace_replay(const trace *t, const sslrl_world_params *p, trace_errors *e, sslrl_state *pred);
+
+/* ---- kicked balls --------------------------------------------------------- */
+
+#define KICK_PATH_STEPS 40
+
+/* One kick in grSim: the decision's state as vision saw it (the ball taken
+ * as rolling; the experiment's keeper, its home and the episode's clock),
+ * the kick action's command, and where the ball and the keeper were after
+ * each following 50 ms step, until the ball came within 0.25 m of the
+ * keeper or 0.1 m of a field line. */
+typedef struct kick_path {
+    unsigned long long seed;
+    sslrl_state start;
+    sslrl_command cmd;
+    int n;
+    double ball[KICK_PATH_STEPS][2];
+    double keeper[KICK_PATH_STEPS][2];
+} kick_path;
+
+typedef struct kick_set {
+    kick_path *k;
+    int n;
+} kick_set;
+
+/* Cuts the kicks out of an sslrl-grsim --csv file of experiment exp on
+ * world p (a kick decision whose kick fired on the next frame, with at
+ * least three steps of path). Appends to *ks (zeroed before the first
+ * call). Returns 0, or -1 with a message in err. */
+int kicks_from_bridge(const char *path, int exp, const sslrl_world_params *p, kick_set *ks,
+                      char *err, size_t errlen);
+/* The kicks file (tests/data/grsim_kicks.csv): one kick a line.
+ * kicks_load() appends its kicks to *ks (zeroed before the first call).
+ * Both return 0 or -1 (kicks_load with a message in err; a damaged line
+ * frees *ks). */
+int kicks_save(const char *path, const kick_set *ks);
+int kicks_load(const char *path, kick_set *ks, char *err, size_t errlen);
+void kicks_free(kick_set *ks);
+
+/* The error of one body's path: over every step of every path, and the
+ * mean after 5, 10 and 15 steps. */
+typedef struct path_errors {
+    int steps;
+    double mean, median, p90, max; /* metres */
+    double at[3];
+    int n_at[3];
+} path_errors;
+
+typedef struct kick_errors {
+    int kicks;
+    path_errors ball, keeper; /* keeper: the kicks with one */
+} kick_errors;
+
+/* Follows every kick through a world of parameters p (the field the
+ * kicks were played on). Returns 0 or -1. */
+int kicks_replay(const kick_set *ks, const sslrl_world_params *p, kick_errors *e);
 
 #endif

@@ -28,7 +28,11 @@
  * which a kick would cross the goal mouth, the kick is followed to its
  * outcome; if it scores, V(s'_a) = 0 instead of the net's value. The net
  * then only has to learn the smooth approach, not the sharp edge of the
- * kicker's reach.
+ * kicker's reach. Where an action is held for several steps (the SSL
+ * model's hold), the kick after each earlier step of the hold is followed
+ * too, and one that scores makes q_a the cost of the steps before it: only
+ * the first held step is taken before the next decision, which then finds
+ * that kick again and makes it.
  *
  * Ties among the kick actions (a kick followed to its end gives all nine
  * the same q) go to the one that turns least (the smallest |omega|), not to
@@ -73,7 +77,8 @@ extern "C" {
 
 typedef struct sslrl_skill sslrl_skill;
 
-/* Kick rollouts from next states per decision, at most. */
+/* Next states per decision whose kick is followed, at most (each also from
+ * the earlier steps of its hold). */
 #define SSLRL_SKILL_KICK_CHECKS 8
 
 typedef struct sslrl_decision {
