@@ -152,6 +152,15 @@ int sslrl_field_defense_border(const sslrl_field *f, double x, double y, double 
     double gx = f->length / 2;
     if (sslrl_field_in_defense(f, x, y))
         return SSLRL_EINVAL;
+    if (x > gx) {
+        /* behind the goal line: the nearest point of the area's goal-line
+         * edge, which reaches e either side of the goal centre */
+        double e = f->defense_shape == SSLRL_DEFENSE_RECT ? f->defense_width / 2
+                                                          : f->defense_stretch / 2 + f->defense_radius;
+        *bx = gx;
+        *by = y < -e ? -e : y > e ? e : y;
+        return SSLRL_OK;
+    }
     if (f->defense_shape == SSLRL_DEFENSE_RECT) {
         /* The segment leaves the rectangle at its back line or a side. */
         double t = 1.0;
@@ -1105,6 +1114,15 @@ static void keeper_advance(const sslrl_world_params *p, sslrl_state *s, double d
     }
     k[0] = x;
     k[1] = y;
+}
+
+void sslrl_world_keeper_move(const sslrl_world_params *p, sslrl_state *s, double dt)
+{
+    double unused[2];
+    if (!keeper_query(p, s, dt, unused))
+        return;
+    keeper_move(p, s, dt);
+    keeper_advance(p, s, dt);
 }
 
 /* ---- stepping -------------------------------------------------------------------------- */

@@ -127,6 +127,14 @@ static void test_defense_border(void **st)
     assert_true(fabs(by - 1.0) < 1e-12 && fabs(bx - (4.5 - 0.5 / 3)) < 1e-12);
     assert_int_equal(sslrl_field_defense_border(&b, 2.5, -1.0, &bx, &by), SSLRL_OK);
     assert_true(fabs(bx - 3.5) < 1e-12 && fabs(by + 0.5) < 1e-12);
+    /* Behind the goal line: onto the line, within the area's extent along
+     * it (1 m either side in Division B; radius + stretch / 2 on paper). */
+    assert_int_equal(sslrl_field_defense_border(&b, 4.6, -1.2, &bx, &by), SSLRL_OK);
+    assert_true(bx == 4.5 && by == -1.0);
+    assert_int_equal(sslrl_field_defense_border(&b, 4.6, 0.3, &bx, &by), SSLRL_OK);
+    assert_true(bx == 4.5 && by == 0.3);
+    assert_int_equal(sslrl_field_defense_border(f, 3.1, 1.5, &bx, &by), SSLRL_OK);
+    assert_true(bx == 3.025 && fabs(by - (0.8 + 0.175)) < 1e-12);
 }
 
 /* The rounded area's border point with the closed form's help is the plain
@@ -682,6 +690,64 @@ static void test_smarter_keeper_slides_along_border(void **st)
     sslrl_world_destroy(w);
 }
 
+/* A smarter keeper behind the goal line (where grSim's robot can drift)
+ * comes back onto the line and moves along it towards its target; it is
+ * not held where it stands. */
+static void test_smarter_keeper_behind_goal_line_moves(void **st)
+{
+    (void)st;
+    const double gx = P.field.length / 2;
+    sslrl_state s = base_state();
+    s.keeper_mode = SSLRL_KEEPER_SMARTER;
+    s.keeper[0] = gx + 0.07;
+    s.keeper[1] = -0.6;
+    s.ball[0] = gx - 1.5;
+    s.ball[1] = 0.2; /* the border point on its line to the goal is near y = 0.1 */
+    sslrl_world *w = make(&s);
+    sslrl_command idle = {0, 0, 0, 0};
+    for (int i = 0; i < 6; i++)
+        sslrl_world_step(w, &idle);
+    sslrl_world_get_state(w, &s);
+    print_message("keeper (%.4f, %.4f) moving (%.3f, %.3f)\n", s.keeper[0], s.keeper[1], s.keeper[2], s.keeper[3]);
+    assert_true(s.keeper[0] <= gx);
+    assert_true(s.keeper[1] > -0.6 + 0.08 && s.keeper[3] > 0.5);
+    sslrl_world_destroy(w);
+}
+
+/* sslrl_world_keeper_move() moves the keeper as the world's step does,
+ * substep by substep (the ball at rest, far from it), for both keepers. */
+static void test_keeper_move_is_the_steps(void **st)
+{
+    (void)st;
+    for (int mode = SSLRL_KEEPER_CONFINED; mode <= SSLRL_KEEPER_SMARTER; mode++) {
+        sslrl_state s = base_state();
+        s.keeper_mode = mode;
+        s.keeper[0] = P.field.length / 2 - 0.3;
+        s.keeper[1] = -0.2;
+        s.keeper_home[0] = P.field.length / 2;
+        s.ball[1] = 0.9;
+        sslrl_state k = s;
+        sslrl_world *w = make(&s);
+        sslrl_command idle = {0, 0, 0, 0};
+        const int n = sslrl_world_substeps(w);
+        for (int i = 0; i < 4; i++) {
+            sslrl_world_step(w, &idle);
+            for (int j = 0; j < n; j++, k.time += P.substep)
+                sslrl_world_keeper_move(&P, &k, P.substep);
+        }
+        sslrl_world_get_state(w, &s);
+        for (int i = 0; i < 4; i++)
+            assert_true(fabs(k.keeper[i] - s.keeper[i]) < 1e-12);
+        assert_true(hypot(k.keeper[2], k.keeper[3]) > 0.3); /* it did move */
+        sslrl_world_destroy(w);
+    }
+    sslrl_state none = base_state(), was = none;
+    sslrl_world_keeper_move(&P, &none, P.substep); /* no keeper: nothing */
+    sslrl_world_keeper_move(NULL, &none, P.substep);
+    sslrl_world_keeper_move(&P, NULL, P.substep);
+    assert_memory_equal(&none, &was, sizeof none);
+}
+
 static void test_smarter_keeper_blocks_slow_shot(void **st)
 {
     (void)st;
@@ -1050,6 +1116,8 @@ int main(void)
         cmocka_unit_test(test_confined_keeper_stays_on_line),
         cmocka_unit_test(test_smarter_keeper_comes_out),
         cmocka_unit_test(test_smarter_keeper_slides_along_border),
+        cmocka_unit_test(test_smarter_keeper_behind_goal_line_moves),
+        cmocka_unit_test(test_keeper_move_is_the_steps),
         cmocka_unit_test(test_smarter_keeper_blocks_slow_shot),
         cmocka_unit_test(test_keeper_command_stops_at_target),
         cmocka_unit_test(test_same_seed_same_episode),

@@ -74,7 +74,10 @@ int sslrl_field_preset_parse(const char *name, sslrl_field_preset *out);
  * attacked goal (the one at +x), else 0. */
 int sslrl_field_in_defense(const sslrl_field *f, double x, double y);
 /* The point where the segment from the goal centre (length/2, 0) towards
- * (x, y) leaves the attacked defense area; (x, y) must be outside it.
+ * (x, y) leaves the attacked defense area; (x, y) must be outside it. For
+ * a point behind the goal line (x > length/2), whose segment never enters
+ * the area, the nearest point of the area's edge on the goal line instead
+ * ((length/2, y), y clamped to the area's extent along the line).
  * Returns SSLRL_OK, or SSLRL_EINVAL when (x, y) is inside the area. */
 int sslrl_field_defense_border(const sslrl_field *f, double x, double y,
                                double *bx, double *by);
@@ -326,6 +329,15 @@ void sslrl_world_keeper_velocity(const sslrl_world_params *p, const sslrl_state 
  * and for p or s NULL or dt not above 0. */
 void sslrl_world_keeper_command(const sslrl_world_params *p, const sslrl_state *s, double dt,
                                 double vel[2]);
+
+/* Moves the keeper of *s on by dt as sslrl_world_step() moves it in one
+ * substep: its velocity towards its target within its limits, then its
+ * position, kept on its ground (the goal mouth, the defense area), with
+ * the ball where *s has it. s->time is left to the caller (the keeper's
+ * reaction to the touch is timed by it). Nothing without a keeper, and
+ * for p or s NULL or dt not above 0. sslrl-grsim runs this keeper beside
+ * grSim's and makes grSim's robot follow it. */
+void sslrl_world_keeper_move(const sslrl_world_params *p, sslrl_state *s, double dt);
 
 /* Number of substeps in one decision step. */
 int sslrl_world_substeps(const sslrl_world *w);
