@@ -30,9 +30,12 @@
 #define FRAMES_PER_DECISION GRSIM_FRAMES_PER_DECISION
 #define SETTLE_FRAMES 20         /* after a placement */
 #define REPLY_TIMEOUT_MS 40
+#define KEEPER_SUBSTEPS 4   /* the model keeper's moves a frame */
+#define KEEPER_GAIN 5.0     /* 1/s: grSim's keeper's pull onto the model keeper's path */
+#define KEEPER_RESYNC 0.3   /* m: further off (held by the agent), the model keeper restarts there */
 
 typedef struct options {
-    int exp, episodes, first, robot_id, yellow, keeper_id, shooter, quiet;
+    int exp, episodes, first, robot_id, yellow, keeper_id, shooter, quiet, keeper_direct;
     const char *field, *request_url, *reply_url, *request_channel, *reply_channel, *csv;
 } options;
 
@@ -45,10 +48,14 @@ typedef struct track {
 typedef struct bridge {
     options o;
     sslrl_world_params p;
-    /* p with the keeper's acceleration cut to what grSim's robot really
-     * reaches (the SSL model's robot_accel): its braking profile then
-     * stops it where the keeper rules put it, not past its area's border */
+    /* --keeper-direct: p with the keeper's acceleration cut to what
+     * grSim's robot really reaches (the SSL model's robot_accel): its
+     * braking profile then stops it where the keeper rules put it */
     sslrl_world_params keeper_p;
+    /* otherwise the model's keeper (x y vx vy), moved by the keeper rules
+     * beside grSim's, which follows it; km_on 0: not yet placed */
+    double km[4];
+    int km_on;
     sslrl_experiment e;
     grsim_link link;
     lcm_t *tx, *rx;
@@ -219,6 +226,8 @@ typedef struct episode_result {
     int kicked; /* the agent's kick fired */
     double time;
     double start_chance; /* the server's goal_chance at the first decision; -1: none */
+    double keeper_err, keeper_err_max; /* grSim's keeper from the model's: sum, most (m) */
+    int keeper_frames;
 } episode_result;
 
 /* The project's terminal rules on what vision sees, plus the keeper's
@@ -254,6 +263,37 @@ static void write_csv_row(bridge *g, uint64_t seed, int frame, const sslrl_state
             s->touch_time, s->kicked, action, action >= 0 ? g->reply.value : 0.0);
 }
 
+/* The command for grSim's keeper at vision state s (kv, field frame) and
+ * how far grSim's keeper stands from the model's (err, m). By default it
+ * follows the model's keeper, the one the server plans with: that keeper
+ * moves a frame on by the keeper rules (sslrl_world_keeper_move), and
+ * grSim's is commanded that keeper's velocity plus a pull onto its path;
+ * so grSim's keeper does what the lookahead expects, not a lagging copy
+ * of it. --keeper-direct commands the rules' wish at grSim's keeper's own
+ * position instead (sslrl_world_keeper_command; the runs before
+ * 2026-12-22 noon). */
+static void keeper_drive(bridge *g, const sslrl_state *s, double kv[2], double *err)
+{
+    if (g->o.keeper_direct) {
+        sslrl_world_keeper_command(&g->keeper_p, s, 1.0 / FPS, kv);
+        *err = 0;
+        return;
+    }
+    *err = g->km_on ? hypot(g->km[0] - s->keeper[0], g->km[1] - s->keeper[1]) : 0;
+    if (!g->km_on || *err > KEEPER_RESYNC) {
+        memcpy(g->km, s->keeper, sizeof g->km);
+        g->km_on = 1;
+    }
+    sslrl_state m = *s;
+    memcpy(m.keeper, g->km, sizeof m.keeper);
+    const double dt = 1.0 / FPS / KEEPER_SUBSTEPS;
+    for (int i = 0; i < KEEPER_SUBSTEPS; i++, m.time += dt)
+        sslrl_world_keeper_move(&g->p, &m, dt);
+    for (int k = 0; k < 2; k++)
+        kv[k] = m.keeper[2 + k] + KEEPER_GAIN * (g->km[k] - s->keeper[k]);
+    memcpy(g->km, m.keeper, sizeof g->km);
+}
+
 static int play_episode(bridge *g, uint64_t seed, episode_result *res)
 {
     sslrl_state start, s;
@@ -264,6 +304,7 @@ static int play_episode(bridge *g, uint64_t seed, episode_result *res)
     memset(&g->robot, 0, sizeof g->robot);
     memset(&g->keeper, 0, sizeof g->keeper);
     memset(&g->ball, 0, sizeof g->ball);
+    g->km_on = 0;
     const int moving = g->e.moving_ball;
     for (int i = 0; i < SETTLE_FRAMES; i++) {
         /* A moving ball is placed once, then left to slide into rolling. */
@@ -328,8 +369,11 @@ static int play_episode(bridge *g, uint64_t seed, episode_result *res)
         command(g, g->o.robot_id, g->o.yellow, speed * cos(field_dir), speed * sin(field_dir), omega, h,
                 armed ? kick_speed : 0);
         if (s.keeper_mode != SSLRL_KEEPER_NONE) {
-            double kv[2];
-            sslrl_world_keeper_command(&g->keeper_p, &s, 1.0 / FPS, kv);
+            double kv[2], err;
+            keeper_drive(g, &s, kv, &err);
+            res->keeper_err += err;
+            res->keeper_err_max = err > res->keeper_err_max ? err : res->keeper_err_max;
+            res->keeper_frames++;
             command(g, g->o.keeper_id, !g->o.yellow, kv[0], kv[1], 0,
                     g->keeper.n ? g->keeper.x[0][2] : M_PI, 0);
         }
@@ -360,14 +404,17 @@ static void usage(FILE *f)
     fprintf(f, "usage: sslrl-grsim -e EXP [-n EPISODES] [--first N] [--field divb|diva|paper]\n"
                "                   [--robot-id ID] [--yellow] [--keeper-id ID] [--shooter]\n"
                "                   [--request-url URL] [--reply-url URL] [--request-channel C]\n"
-               "                   [--reply-channel C] [--csv FILE] [-q]\n"
+               "                   [--reply-channel C] [--csv FILE] [--keeper-direct] [-q]\n"
                "Plays test episodes SSLRL_TEST_SEED_BASE + first + 0..n-1 of experiment EXP in\n"
                "grSim through sslrl-server (or the hand-written shooter), judged by the\n"
                "project's terminal rules. The agent attacks the goal at +x; the keeper is\n"
                "robot --keeper-id of the other team. Defaults: -n 200, divb, robot 0 blue,\n"
                "the server's default URLs and channels. --csv writes every frame: the state\n"
                "the bridge saw, whether the kick was armed, and the frame's decision\n"
-               "(action, value; -1 when none); sslrl-trace --cut-kicks reads it.\n");
+               "(action, value; -1 when none); sslrl-trace --cut-kicks reads it. grSim's\n"
+               "keeper follows the model's keeper (the one the server plans with), moved by\n"
+               "the keeper rules beside it; --keeper-direct commands it the rules' wish at\n"
+               "its own position instead.\n");
 }
 
 static int parse(int argc, char **argv, options *o)
@@ -379,14 +426,15 @@ static int parse(int argc, char **argv, options *o)
     o->reply_url = SSLRL_DMM_REPLY_URL;
     o->request_channel = SSLRL_DMM_REQUEST_CHANNEL;
     o->reply_channel = SSLRL_DMM_REPLY_CHANNEL;
-    enum { O_FIRST = 256, O_ROBOT, O_YELLOW, O_KEEPER, O_SHOOTER, O_RQU, O_RPU, O_RQC, O_RPC, O_CSV };
+    enum { O_FIRST = 256, O_ROBOT, O_YELLOW, O_KEEPER, O_SHOOTER, O_RQU, O_RPU, O_RQC, O_RPC, O_CSV, O_DIRECT };
     static const struct option opts[] = {
         {"experiment", 1, 0, 'e'}, {"episodes", 1, 0, 'n'},     {"first", 1, 0, O_FIRST},
         {"field", 1, 0, 'f'},      {"robot-id", 1, 0, O_ROBOT},  {"yellow", 0, 0, O_YELLOW},
         {"keeper-id", 1, 0, O_KEEPER}, {"shooter", 0, 0, O_SHOOTER},
         {"request-url", 1, 0, O_RQU}, {"reply-url", 1, 0, O_RPU},
         {"request-channel", 1, 0, O_RQC}, {"reply-channel", 1, 0, O_RPC},
-        {"csv", 1, 0, O_CSV},      {"quiet", 0, 0, 'q'},         {"help", 0, 0, 'h'},
+        {"csv", 1, 0, O_CSV},      {"keeper-direct", 0, 0, O_DIRECT},
+        {"quiet", 0, 0, 'q'},      {"help", 0, 0, 'h'},
         {0, 0, 0, 0},
     };
     int c;
@@ -406,6 +454,7 @@ static int parse(int argc, char **argv, options *o)
         case O_RQC: o->request_channel = optarg; break;
         case O_RPC: o->reply_channel = optarg; break;
         case O_CSV: o->csv = optarg; break;
+        case O_DIRECT: o->keeper_direct = 1; break;
         case 'q': o->quiet = 1; break;
         case 'h': usage(stdout); return 1;
         default: usage(stderr); return 2;
@@ -460,6 +509,8 @@ typedef struct tally {
     int unkicked;  /* failures without a kick */
     double chance; /* the sum of the server's goal chances at the start, */
     int n_chance;  /* over this many episodes */
+    double keeper_err, keeper_err_max; /* grSim's keeper from the model's (m) */
+    long keeper_frames;
 } tally;
 
 static int run(bridge *g, tally *t)
@@ -480,6 +531,10 @@ static int run(bridge *g, tally *t)
             t->chance += r.start_chance;
             t->n_chance++;
         }
+        t->keeper_err += r.keeper_err;
+        t->keeper_frames += r.keeper_frames;
+        if (r.keeper_err_max > t->keeper_err_max)
+            t->keeper_err_max = r.keeper_err_max;
         if (!g->o.quiet) {
             printf("episode %d seed %llu: %-9s %5.2f s, %3d decisions%s", i,
                    (unsigned long long)seed, sslrl_outcome_name(r.outcome), r.time, r.decisions,
@@ -508,6 +563,9 @@ static void report(const bridge *g, const tally *t)
     if (t->n_chance > 0) /* what the weights' value calibration promised, in its model world */
         printf("  mean goal chance the server gave at the start: %.3f (%d episodes)\n",
                t->chance / t->n_chance, t->n_chance);
+    if (t->keeper_frames > 0 && !g->o.keeper_direct)
+        printf("  grSim's keeper from the model's: mean %.1f mm, most %.1f mm (%ld frames)\n",
+               1000 * t->keeper_err / t->keeper_frames, 1000 * t->keeper_err_max, t->keeper_frames);
 }
 
 int main(int argc, char **argv)
@@ -519,7 +577,8 @@ int main(int argc, char **argv)
         return rc == 1 ? 0 : rc;
     if (setup(&g) < 0)
         return 1;
-    tally t = {{0}, 0, 0, 0, 0};
+    tally t;
+    memset(&t, 0, sizeof t);
     rc = run(&g, &t);
     if (rc == 0)
         report(&g, &t);
