@@ -31,7 +31,8 @@
 #define SETTLE_FRAMES 20         /* after a placement */
 #define REPLY_TIMEOUT_MS 40
 #define KEEPER_SUBSTEPS 4   /* the model keeper's moves a frame */
-#define KEEPER_GAIN 5.0     /* 1/s: grSim's keeper's pull onto the model keeper's path */
+#define KEEPER_LEAD 4       /* frames: grSim's robot starts to follow a command this late */
+#define KEEPER_GAIN 2.0     /* 1/s: grSim's keeper's pull onto the model keeper's path */
 #define KEEPER_RESYNC 0.3   /* m: further off (held by the agent), the model keeper restarts there */
 
 typedef struct options {
@@ -245,31 +246,35 @@ static sslrl_outcome judge(const bridge *g, const sslrl_state *s)
 }
 
 /* One frame of --csv: the state the bridge saw (before the frame's
- * commands), whether the kick was armed, and the frame's decision: the
- * chosen action and its value, action -1 when no decision was asked for in
- * this frame (or none came). */
+ * commands), whether the kick was armed, the frame's decision: the chosen
+ * action and its value, action -1 when no decision was asked for in this
+ * frame (or none came), and where the model's keeper that grSim's follows
+ * is to be a frame on (mkx, mky; 0, 0 with --keeper-direct or without a
+ * keeper). */
 static const char csv_header[] = "seed,frame,bx,by,rx,ry,rh,kx,ky,kick_armed,bvx,bvy,rvx,rvy,"
-                                 "romega,kvx,kvy,touch,kicked,action,value\n";
+                                 "romega,kvx,kvy,touch,kicked,action,value,mkx,mky\n";
 
 static void write_csv_row(bridge *g, uint64_t seed, int frame, const sslrl_state *s, int armed,
                           int action)
 {
     fprintf(g->csv,
             "%llu,%d,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%d,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,"
-            "%.4f,%d,%d,%.5f\n",
+            "%.4f,%d,%d,%.5f,%.4f,%.4f\n",
             (unsigned long long)seed, frame, s->ball[0], s->ball[1], s->robot[0], s->robot[1],
             s->robot[2], s->keeper[0], s->keeper[1], armed, s->ball[2], s->ball[3],
             s->robot_vel[0], s->robot_vel[1], s->robot_vel[2], s->keeper[2], s->keeper[3],
-            s->touch_time, s->kicked, action, action >= 0 ? g->reply.value : 0.0);
+            s->touch_time, s->kicked, action, action >= 0 ? g->reply.value : 0.0, g->km[0], g->km[1]);
 }
 
 /* The command for grSim's keeper at vision state s (kv, field frame) and
  * how far grSim's keeper stands from the model's (err, m). By default it
  * follows the model's keeper, the one the server plans with: that keeper
  * moves a frame on by the keeper rules (sslrl_world_keeper_move), and
- * grSim's is commanded that keeper's velocity plus a pull onto its path;
- * so grSim's keeper does what the lookahead expects, not a lagging copy
- * of it. --keeper-direct commands the rules' wish at grSim's keeper's own
+ * grSim's is commanded the velocity that keeper will have KEEPER_LEAD
+ * frames on (grSim's robot starts to follow a command that late: on the
+ * runs of 2026-12-22 its keeper trailed the model's by four frames and ran
+ * 12 cm past its stop), plus a pull onto its path; so grSim's keeper does
+ * what the lookahead expects, not a late copy of it. --keeper-direct commands the rules' wish at grSim's keeper's own
  * position instead (sslrl_world_keeper_command; the runs before
  * 2026-12-22 noon). */
 static void keeper_drive(bridge *g, const sslrl_state *s, double kv[2], double *err)
@@ -284,14 +289,20 @@ static void keeper_drive(bridge *g, const sslrl_state *s, double kv[2], double *
         memcpy(g->km, s->keeper, sizeof g->km);
         g->km_on = 1;
     }
-    sslrl_state m = *s;
+    sslrl_state m = *s, lead;
     memcpy(m.keeper, g->km, sizeof m.keeper);
     const double dt = 1.0 / FPS / KEEPER_SUBSTEPS;
-    for (int i = 0; i < KEEPER_SUBSTEPS; i++, m.time += dt)
-        sslrl_world_keeper_move(&g->p, &m, dt);
+    for (int f = 0; f < KEEPER_LEAD; f++) {
+        for (int i = 0; i < KEEPER_SUBSTEPS; i++, m.time += dt)
+            sslrl_world_keeper_move(&g->p, &m, dt);
+        if (f == 0)
+            lead = m; /* the model keeper a frame on: kept */
+    }
+    /* the velocity the model keeper will have when grSim's robot acts on
+     * this command, and a pull from where grSim's is to where it should be */
     for (int k = 0; k < 2; k++)
         kv[k] = m.keeper[2 + k] + KEEPER_GAIN * (g->km[k] - s->keeper[k]);
-    memcpy(g->km, m.keeper, sizeof g->km);
+    memcpy(g->km, lead.keeper, sizeof g->km);
 }
 
 static int play_episode(bridge *g, uint64_t seed, episode_result *res)
