@@ -974,11 +974,21 @@ void sslrl_state_mirror(const sslrl_state *in, sslrl_state *out)
 
 /* ---- the keeper ------------------------------------------------------------------ */
 
+/* How far from the goal's centre line the confined keeper's centre can go:
+ * to the posts in the paper's model (its keeper as the paper has it); in
+ * the SSL model its body stops at them (grSim's goal posts stop its robot
+ * 0.09 m from them). */
+static double confined_reach(const sslrl_world_params *p)
+{
+    const double gw = p->field.goal_width / 2;
+    return p->robot_model == SSLRL_ROBOT_SSL ? gw - p->robot_radius : gw;
+}
+
 /* Where the keeper wants to be now. */
 static void keeper_target(const sslrl_world_params *p, const sslrl_state *s, double tgt[2])
 {
     const sslrl_field *f = &p->field;
-    double gx = f->length / 2, gw = f->goal_width / 2;
+    double gx = f->length / 2, reach = confined_reach(p);
     const double *b = s->ball;
     int react = s->touch_time >= 0 && s->time >= s->touch_time + p->keeper_reaction - 1e-12;
     if (s->keeper_mode == SSLRL_KEEPER_CONFINED) {
@@ -989,7 +999,7 @@ static void keeper_target(const sslrl_world_params *p, const sslrl_state *s, dou
                 y = b[1] + b[3] * (gx - b[0]) / b[2];
         }
         tgt[0] = s->keeper_home[0];
-        tgt[1] = y < -gw ? -gw : y > gw ? gw : y;
+        tgt[1] = y < -reach ? -reach : y > reach ? reach : y;
         return;
     }
     /* Smarter keeper. Before the touch: the border point on the ball-goal
@@ -1088,7 +1098,7 @@ void sslrl_world_keeper_command(const sslrl_world_params *p, const sslrl_state *
  * slides on along the border, as a robot would. */
 static void keeper_advance(const sslrl_world_params *p, sslrl_state *s, double dt)
 {
-    double *k = s->keeper, gw = p->field.goal_width / 2;
+    double *k = s->keeper, reach = confined_reach(p);
     double x = k[0] + k[2] * dt, y = k[1] + k[3] * dt;
     if (s->keeper_mode == SSLRL_KEEPER_SMARTER && !sslrl_field_in_defense(&p->field, x, y)) {
         double bx, by;
@@ -1108,8 +1118,8 @@ static void keeper_advance(const sslrl_world_params *p, sslrl_state *s, double d
         }
         x = bx;
         y = by;
-    } else if (s->keeper_mode == SSLRL_KEEPER_CONFINED && fabs(y) > gw) {
-        y = y > 0 ? gw : -gw;
+    } else if (s->keeper_mode == SSLRL_KEEPER_CONFINED && fabs(y) > reach) {
+        y = y > 0 ? reach : -reach;
         k[3] = 0;
     }
     k[0] = x;

@@ -714,6 +714,35 @@ static void test_smarter_keeper_behind_goal_line_moves(void **st)
     sslrl_world_destroy(w);
 }
 
+/* The confined keeper chases a ball path that crosses the goal line
+ * beside the post: the paper's keeper goes to the post, the SSL model's
+ * stops with its body at it (grSim's posts stop its robot there). */
+static void test_confined_keeper_stops_at_the_post(void **st)
+{
+    (void)st;
+    for (int ssl = 0; ssl <= 1; ssl++) {
+        sslrl_world_params q;
+        sslrl_world_params_init(&q, SSLRL_FIELD_DIV_B, ssl ? SSLRL_ROBOT_SSL : SSLRL_ROBOT_PAPER);
+        const double gx = q.field.length / 2, gw = q.field.goal_width / 2;
+        sslrl_state s;
+        memset(&s, 0, sizeof s);
+        s.robot[0] = -1.0;
+        s.keeper_mode = SSLRL_KEEPER_CONFINED;
+        s.keeper[0] = s.keeper_home[0] = gx;
+        s.keeper[1] = s.keeper_home[1] = 0;
+        s.touch_time = 0; /* alerted */
+        s.ball[0] = gx - 2.0;
+        s.ball[1] = -0.4;
+        s.ball[2] = 0.5;  /* slowly, towards the goal line at y = -0.4 - 0.4 = -0.8 */
+        s.ball[3] = -0.1;
+        for (int i = 0; i < 200; i++, s.time += q.substep)
+            sslrl_world_keeper_move(&q, &s, q.substep);
+        const double want = ssl ? gw - q.robot_radius : gw;
+        print_message("%s keeper at y = %.4f\n", ssl ? "ssl" : "paper", s.keeper[1]);
+        assert_true(fabs(s.keeper[1] + want) < 1e-9 && s.keeper[0] == gx);
+    }
+}
+
 /* sslrl_world_keeper_move() moves the keeper as the world's step does,
  * substep by substep (the ball at rest, far from it), for both keepers. */
 static void test_keeper_move_is_the_steps(void **st)
@@ -1118,6 +1147,7 @@ int main(void)
         cmocka_unit_test(test_smarter_keeper_slides_along_border),
         cmocka_unit_test(test_smarter_keeper_behind_goal_line_moves),
         cmocka_unit_test(test_keeper_move_is_the_steps),
+        cmocka_unit_test(test_confined_keeper_stops_at_the_post),
         cmocka_unit_test(test_smarter_keeper_blocks_slow_shot),
         cmocka_unit_test(test_keeper_command_stops_at_target),
         cmocka_unit_test(test_same_seed_same_episode),
