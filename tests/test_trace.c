@@ -124,10 +124,11 @@ static void load_kicks(kick_set *ks)
         fail_msg("%s", err);
 }
 
-/* The held-out kicks (not those the ball's slide was fitted to), followed
- * open loop from the kick decision: the bars of docs/MODEL.md. The slide of
- * the one-step fit, which never sees a ball slide for more than one step,
- * misses them. */
+/* The held-out kicks (not those the ball's slide was fitted to; experiments
+ * 4 and 6 in grSim, grSim's keeper following the model's as sslrl-grsim
+ * drives it), followed open loop from the kick decision: the bars of
+ * docs/MODEL.md, for the ball and the keeper. The slide of the one-step
+ * fit, which never sees a ball slide for more than one step, misses them. */
 static void test_kicked_ball_follows_grsim(void **state)
 {
     (void)state;
@@ -144,6 +145,8 @@ static void test_kicked_ball_follows_grsim(void **state)
                   1e3 * e.keeper.median, 1e3 * e.keeper.p90);
     assert_true(e.kicks >= 50 && b->n_at[1] >= 30);
     assert_true(b->median <= 0.025 && b->p90 <= 0.05 && b->at[1] <= 0.04);
+    assert_true(e.keeper.steps >= 1000);
+    assert_true(e.keeper.median <= 0.025 && e.keeper.at[1] <= 0.08);
     p.ball_slide_decel = 8.55;
     p.ball_spin_gain = 2.5;
     assert_int_equal(kicks_replay(&ks, &p, &before), 0);
