@@ -201,6 +201,77 @@ static void test_kicks_cut_and_round_trip(void **state)
     assert_non_null(strstr(err, "no such experiment"));
 }
 
+/* The server's decisions in a bridge CSV as trace steps: a move decision
+ * with its frame three on becomes one step, which the model that made it
+ * replays to within the CSV's rounding; a kick action, and a decision
+ * whose step the file does not hold, do not. */
+static void test_decisions_from_bridge(void **state)
+{
+    (void)state;
+    sslrl_world_params p;
+    sslrl_world_params_init(&p, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL);
+    sslrl_experiment e;
+    assert_int_equal(sslrl_experiment_for_world(1, &p, &e), 0);
+    const int move = 100, kick = e.n_actions - SSLRL_N_OMEGAS;
+    sslrl_state s0, s1;
+    memset(&s0, 0, sizeof s0);
+    s0.touch_time = -1;
+    s0.robot[2] = 0.3;
+    s0.robot_vel[0] = 0.2;
+    s0.robot_vel[2] = 0.5;
+    s0.ball[0] = 1.5;
+    s0.ball[1] = 1.0;
+    sslrl_command c;
+    assert_int_equal(sslrl_experiment_action(&e, move, &c), 0);
+    sslrl_world *w;
+    assert_int_equal(sslrl_world_create(&p, &w), 0);
+    assert_int_equal(sslrl_world_set_state(w, &s0), 0);
+    sslrl_world_step(w, &c);
+    sslrl_world_get_state(w, &s1);
+    sslrl_world_destroy(w);
+    FILE *f = fopen("build/bridge-decisions.csv", "w");
+    assert_non_null(f);
+    fprintf(f, "seed,frame,bx,by,rx,ry,rh,kx,ky,kick_armed,bvx,bvy,rvx,rvy,romega,kvx,kvy,touch,kicked,action,value\n");
+    const struct { int frame, action; const sslrl_state *s; } rows[] = {
+        {10, move, &s0}, {11, -1, &s0}, {12, -1, &s0}, {13, -1, &s1}, /* one step */
+        {20, kick, &s0}, {21, -1, &s0}, {22, -1, &s0}, {23, -1, &s1}, /* a kick: not a step */
+        {30, move, &s0}, {31, -1, &s0},                               /* no frame 33 */
+    };
+    for (size_t i = 0; i < sizeof rows / sizeof rows[0]; i++) {
+        const sslrl_state *x = rows[i].s;
+        fprintf(f, "5,%d,%.4f,%.4f,%.4f,%.4f,%.4f,0,0,0,0,0,%.4f,%.4f,%.4f,0,0,-1,0,%d,0.3\n",
+                rows[i].frame, x->ball[0], x->ball[1], x->robot[0], x->robot[1], x->robot[2],
+                x->robot_vel[0], x->robot_vel[1], x->robot_vel[2], rows[i].action);
+    }
+    fclose(f);
+    trace t = {NULL, 0};
+    char err[256];
+    assert_int_equal(trace_from_bridge("build/bridge-decisions.csv", 1, &p, &t, err, sizeof err), 0);
+    assert_int_equal(t.n, 1);
+    assert_true(t.steps[0].cmd.v == c.v && t.steps[0].cmd.omega == c.omega && !t.steps[0].ball_moving);
+    trace_errors te;
+    assert_int_equal(trace_replay(&t, &p, &te, NULL), 0);
+    print_message("robot %.2f mm, heading %.5f rad off the model that made it\n", 1e3 * te.robot_max,
+                  te.heading_median);
+    assert_true(hypot(s1.robot[0] - s0.robot[0], s1.robot[1] - s0.robot[1]) > 0.01); /* it moved */
+    assert_true(te.robot_max < 5e-4 && te.heading_median < 1e-3);
+    /* appended to: the same file again gives two */
+    assert_int_equal(trace_from_bridge("build/bridge-decisions.csv", 1, &p, &t, err, sizeof err), 0);
+    assert_int_equal(t.n, 2);
+    trace_free(&t);
+    assert_int_equal(trace_from_bridge("build/bridge-decisions.csv", 9, &p, &t, err, sizeof err), -1);
+    assert_non_null(strstr(err, "no such experiment"));
+    assert_int_equal(trace_from_bridge(DATA "no-such-run.csv", 1, &p, &t, err, sizeof err), -1);
+    assert_non_null(strstr(err, "cannot open"));
+    f = fopen("build/bridge-kicks-only.csv", "w");
+    assert_non_null(f);
+    fprintf(f, "5,20,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,-1,0,%d,0.3\n5,23,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,-1,0,-1,0\n", kick);
+    fclose(f);
+    assert_int_equal(trace_from_bridge("build/bridge-kicks-only.csv", 1, &p, &t, err, sizeof err), -1);
+    assert_non_null(strstr(err, "no decision"));
+    trace_free(&t);
+}
+
 static void test_kicks_errors(void **state)
 {
     (void)state;
@@ -453,6 +524,7 @@ int main(void)
         cmocka_unit_test(test_kicked_ball_follows_grsim),
         cmocka_unit_test(test_kicks_cut_and_round_trip),
         cmocka_unit_test(test_kicks_errors),
+        cmocka_unit_test(test_decisions_from_bridge),
         cmocka_unit_test(test_vision_decode),
         cmocka_unit_test(test_vision_damaged),
         cmocka_unit_test(test_command_encode),

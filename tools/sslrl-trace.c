@@ -5,6 +5,7 @@
  * a coordinate search of the SSL model's fitted parameters.
  *
  *   sslrl-trace [--fit] [--steps out.csv [--paper]] trace.csv [more.csv ...]
+ *   sslrl-trace --decisions EXP [--fit] bridge.csv [more.csv ...]
  *   sslrl-trace --kicks [--fit] [--fit-keeper] kicks.csv [more.csv ...]
  *   sslrl-trace --cut-kicks EXP --out kicks.csv bridge.csv [more.csv ...]
  *
@@ -13,6 +14,8 @@
  * --cut-kicks cuts the kicks out of `sslrl-grsim -e EXP --csv` files
  * (Division B, the SSL robot) into a kicks file. --fit-keeper fits the
  * keeper's limits and reaction to the keeper's paths on the kicks.
+ * --decisions takes the server's decisions in such files as the steps
+ * (trace_from_bridge): the one-step error in the closed loop.
  */
 #include <getopt.h>
 #include <stdio.h>
@@ -106,7 +109,7 @@ static void print_kick_errors(const char *name, const kick_errors *e)
 }
 
 typedef struct options {
-    int fit, fit_keeper, paper_steps, kicks, cut_exp;
+    int fit, fit_keeper, paper_steps, kicks, cut_exp, decisions_exp;
     const char *steps_out, *out;
     char **files;
     int n_files;
@@ -115,9 +118,19 @@ typedef struct options {
 static int run_steps(const options *o)
 {
     trace all = {NULL, 0};
+    sslrl_world_params paper, ssl;
+    sslrl_world_params_init(&paper, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_PAPER);
+    sslrl_world_params_init(&ssl, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL);
     for (int i = 0; i < o->n_files; i++) {
         trace t;
         char err[256];
+        if (o->decisions_exp) {
+            if (trace_from_bridge(o->files[i], o->decisions_exp, &ssl, &all, err, sizeof err) == 0)
+                continue;
+            fprintf(stderr, "sslrl-trace: %s\n", err);
+            free(all.steps);
+            return 1;
+        }
         if (trace_load(o->files[i], &t, err, sizeof err) != 0) {
             fprintf(stderr, "sslrl-trace: %s\n", err);
             return 1;
@@ -130,9 +143,6 @@ static int run_steps(const options *o)
         all.n += t.n;
         trace_free(&t);
     }
-    sslrl_world_params paper, ssl;
-    sslrl_world_params_init(&paper, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_PAPER);
-    sslrl_world_params_init(&ssl, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL);
     if (o->fit) {
         const fit_key k[] = {
             {"robot_accel", &ssl.robot_accel},       {"robot_alpha", &ssl.robot_alpha},
@@ -143,7 +153,8 @@ static int run_steps(const options *o)
         fit(step_loss, &all, &ssl, k, sizeof k / sizeof k[0]);
     }
     trace_errors e;
-    printf("one-step (50 ms) prediction error, median / p90 / max:\n");
+    printf("one-step (50 ms) prediction error%s, median / p90 / max:\n",
+           o->decisions_exp ? " of the server's decisions" : "");
     sslrl_state *pred = malloc((size_t)all.n * sizeof *pred);
     trace_replay(&all, &paper, &e, o->paper_steps ? pred : NULL);
     print_errors("paper", &e);
@@ -235,6 +246,7 @@ static int run_kicks(const options *o)
 static void usage(FILE *f)
 {
     fprintf(f, "usage: sslrl-trace [--fit] [--steps out.csv [--paper]] trace.csv [...]\n"
+               "       sslrl-trace --decisions EXP [--fit] bridge.csv [...]\n"
                "       sslrl-trace --kicks [--fit] [--fit-keeper] kicks.csv [...]\n"
                "       sslrl-trace --cut-kicks EXP --out kicks.csv bridge.csv [...]\n");
 }
@@ -242,11 +254,11 @@ static void usage(FILE *f)
 int main(int argc, char **argv)
 {
     options o = {0};
-    enum { O_KICKS = 256, O_CUT, O_OUT, O_FIT_KEEPER };
+    enum { O_KICKS = 256, O_CUT, O_OUT, O_FIT_KEEPER, O_DECISIONS };
     static const struct option opts[] = {
         {"fit", 0, 0, 'f'},       {"steps", 1, 0, 's'},   {"paper", 0, 0, 'p'},
         {"kicks", 0, 0, O_KICKS}, {"cut-kicks", 1, 0, O_CUT}, {"out", 1, 0, O_OUT},
-        {"fit-keeper", 0, 0, O_FIT_KEEPER},
+        {"fit-keeper", 0, 0, O_FIT_KEEPER}, {"decisions", 1, 0, O_DECISIONS},
         {"help", 0, 0, 'h'},      {0, 0, 0, 0}};
     int c;
     while ((c = getopt_long(argc, argv, "fs:ph", opts, NULL)) != -1) {
@@ -260,13 +272,16 @@ int main(int argc, char **argv)
             o.kicks = 1;
         else if (c == O_CUT && (o.cut_exp = atoi(optarg)) >= 1 && o.cut_exp <= 6)
             o.kicks = 1;
+        else if (c == O_DECISIONS && (o.decisions_exp = atoi(optarg)) >= 1 && o.decisions_exp <= 6)
+            continue;
         else if (c == O_OUT)
             o.out = optarg;
         else if (c == O_FIT_KEEPER)
             o.fit_keeper = o.kicks = 1;
         else {
-            if (c == O_CUT)
-                fprintf(stderr, "sslrl-trace: --cut-kicks %s: an experiment 1..6\n", optarg);
+            if (c == O_CUT || c == O_DECISIONS)
+                fprintf(stderr, "sslrl-trace: --%s %s: an experiment 1..6\n",
+                        c == O_CUT ? "cut-kicks" : "decisions", optarg);
             usage(c == 'h' ? stdout : stderr);
             return c == 'h' ? 0 : 2;
         }

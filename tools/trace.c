@@ -268,11 +268,15 @@ static int cut_kick(const bridge_row *rows, int n, int i, const sslrl_experiment
     return k->n >= 3;
 }
 
-int kicks_from_bridge(const char *path, int exp, const sslrl_world_params *p, kick_set *ks,
-                      char *err, size_t errlen)
+/* The rows of an sslrl-grsim --csv file into *rows (n of them; free()
+ * it), and experiment exp on world p into *e. Returns 0, or -1 with a
+ * message in err. */
+static int read_bridge(const char *path, int exp, const sslrl_world_params *p, sslrl_experiment *e,
+                       bridge_row **rows, int *n, char *err, size_t errlen)
 {
-    sslrl_experiment e;
-    if (sslrl_experiment_for_world(exp, p, &e) != 0) {
+    *rows = NULL;
+    *n = 0;
+    if (sslrl_experiment_for_world(exp, p, e) != 0) {
         snprintf(err, errlen, "experiment %d: no such experiment", exp);
         return -1;
     }
@@ -281,31 +285,47 @@ int kicks_from_bridge(const char *path, int exp, const sslrl_world_params *p, ki
         snprintf(err, errlen, "%s: cannot open", path);
         return -1;
     }
-    int n = 0, cap = 0, lineno = 0, rc = 0;
-    bridge_row *rows = NULL;
+    int cap = 0, lineno = 0, rc = 0;
     char line[512];
     while (fgets(line, sizeof line, f)) {
         lineno++;
         if (strncmp(line, "seed,", 5) == 0)
             continue;
-        if (n == cap) {
-            bridge_row *m = realloc(rows, (size_t)(cap ? 2 * cap : 4096) * sizeof *m);
+        if (*n == cap) {
+            bridge_row *m = realloc(*rows, (size_t)(cap ? 2 * cap : 4096) * sizeof *m);
             if (!m) {
                 snprintf(err, errlen, "%s: out of memory", path);
                 rc = -1;
                 break;
             }
-            rows = m;
+            *rows = m;
             cap = cap ? 2 * cap : 4096;
         }
-        if (!parse_bridge_row(line, &rows[n])) {
+        if (!parse_bridge_row(line, &(*rows)[*n])) {
             snprintf(err, errlen, "%s:%d: not an sslrl-grsim --csv row", path, lineno);
             rc = -1;
             break;
         }
-        n++;
+        (*n)++;
     }
     fclose(f);
+    if (rc != 0) {
+        free(*rows);
+        *rows = NULL;
+        *n = 0;
+    }
+    return rc;
+}
+
+int kicks_from_bridge(const char *path, int exp, const sslrl_world_params *p, kick_set *ks,
+                      char *err, size_t errlen)
+{
+    sslrl_experiment e;
+    bridge_row *rows;
+    int n;
+    if (read_bridge(path, exp, p, &e, &rows, &n, err, errlen) != 0)
+        return -1;
+    int rc = 0;
     kick_path k;
     for (int i = 0; rc == 0 && i < n; i++)
         if (cut_kick(rows, n, i, &e, p, &k) && kicks_append(ks, &k) != 0) {
@@ -314,6 +334,51 @@ int kicks_from_bridge(const char *path, int exp, const sslrl_world_params *p, ki
         }
     free(rows);
     return rc;
+}
+
+int trace_from_bridge(const char *path, int exp, const sslrl_world_params *p, trace *t, char *err,
+                      size_t errlen)
+{
+    sslrl_experiment e;
+    bridge_row *rows;
+    int n;
+    if (read_bridge(path, exp, p, &e, &rows, &n, err, errlen) != 0)
+        return -1;
+    trace_step *m = realloc(t->steps, (size_t)(t->n + n + 1) * sizeof *m);
+    if (!m) {
+        free(rows);
+        snprintf(err, errlen, "%s: out of memory", path);
+        return -1;
+    }
+    t->steps = m;
+    const int had = t->n;
+    for (int i = 0; i + GRSIM_FRAMES_PER_DECISION < n; i++) {
+        const bridge_row *r = &rows[i], *x = &rows[i + GRSIM_FRAMES_PER_DECISION];
+        sslrl_command cmd;
+        if (r->action < 0 || r->kicked || sslrl_experiment_is_kick(&e, r->action) ||
+            x->seed != r->seed || x->frame != r->frame + GRSIM_FRAMES_PER_DECISION ||
+            sslrl_experiment_action(&e, r->action, &cmd) != 0)
+            continue;
+        trace_step *s = &t->steps[t->n++];
+        memset(s, 0, sizeof *s);
+        s->segment = (int)(r->seed % 1000000);
+        s->start.touch_time = -1;
+        memcpy(s->start.ball, r->ball, sizeof r->ball);
+        sslrl_state_assume_rolling(&s->start);
+        memcpy(s->start.robot, r->robot, 3 * sizeof r->robot[0]);
+        memcpy(s->start.robot_vel, r->robot + 3, 3 * sizeof r->robot[0]);
+        s->cmd = cmd;
+        s->cmd.kick = 0;
+        memcpy(s->robot_end, x->robot, sizeof s->robot_end);
+        memcpy(s->ball_end, x->ball, sizeof s->ball_end);
+        s->ball_moving = hypot(x->ball[0] - r->ball[0], x->ball[1] - r->ball[1]) > 0.002;
+    }
+    free(rows);
+    if (t->n == had) {
+        snprintf(err, errlen, "%s: no decision with its step", path);
+        return -1;
+    }
+    return 0;
 }
 
 #define KICK_HEAD 24 /* numbers before a kick's path */

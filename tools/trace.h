@@ -45,6 +45,17 @@ typedef struct trace_errors {
  * states. Returns 0 or -1. */
 int trace_replay(const trace *t, const sslrl_world_params *p, trace_errors *e, sslrl_state *pred);
 
+/* The server's decisions in an sslrl-grsim --csv file of experiment exp
+ * on world p, as steps appended to *t (zeroed before the first call): each
+ * decision of a move (not a kick action, before any kick) whose frame
+ * three on is in the file, from the state vision saw (the ball taken as
+ * rolling; no keeper) under the action's command, to where robot and ball
+ * were three frames on. The closed loop's one-step error, for
+ * trace_replay(). Returns 0, or -1 with a message in err (no such
+ * experiment, cannot open, a damaged row, no decision with its step). */
+int trace_from_bridge(const char *path, int exp, const sslrl_world_params *p, trace *t, char *err,
+                      size_t errlen);
+
 /* ---- kicked balls --------------------------------------------------------- */
 
 #define KICK_PATH_STEPS 40
