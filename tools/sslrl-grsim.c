@@ -37,7 +37,6 @@
 
 typedef struct options {
     int exp, episodes, first, robot_id, yellow, keeper_id, shooter, quiet, keeper_direct;
-    double lead_ms; /* the state asked about is this far on (0: as vision saw it) */
     const char *field, *request_url, *reply_url, *request_channel, *reply_channel, *csv;
 } options;
 
@@ -306,34 +305,9 @@ static void keeper_drive(bridge *g, const sslrl_state *s, double kv[2], double *
     memcpy(g->km, lead.keeper, sizeof g->km);
 }
 
-/* --lead-ms: the state the server is asked about, lead_ms on from what
- * vision saw (whole substeps): the agent moved on under the command grSim
- * is carrying out (field-frame speed and direction, turning rate) as the
- * SSL model moves it, the ball and the keeper on at their velocities, the
- * clock on. grSim's robot answers a new command late; asked about the
- * state in which the new command starts to act, the lookahead's step
- * begins where grSim's does. */
-static void lead_state(const bridge *g, const sslrl_state *s, double speed, double dir, double omega,
-                       sslrl_state *q)
-{
-    *q = *s;
-    const int n = (int)lround(g->o.lead_ms * 1e-3 / g->p.substep);
-    if (n <= 0)
-        return;
-    const double t = n * g->p.substep;
-    const sslrl_command c = {sslrl_wrap_angle(dir - s->robot[2]), speed, omega, 0};
-    sslrl_world_robot_motion(&g->p, s, &c, n, q->robot, q->robot_vel);
-    for (int k = 0; k < 2; k++) {
-        q->ball[k] += s->ball[2 + k] * t;
-        if (s->keeper_mode != SSLRL_KEEPER_NONE)
-            q->keeper[k] += s->keeper[2 + k] * t;
-    }
-    q->time += t;
-}
-
 static int play_episode(bridge *g, uint64_t seed, episode_result *res)
 {
-    sslrl_state start, s, asked;
+    sslrl_state start, s;
     memset(res, 0, sizeof *res);
     res->start_chance = -1;
     if (sslrl_experiment_start(&g->e, &g->p, seed, &start) != SSLRL_OK)
@@ -374,7 +348,6 @@ static int play_episode(bridge *g, uint64_t seed, episode_result *res)
             res->decisions++;
             double vx = 0, vy = 0;
             int kick = 0;
-            lead_state(g, &s, speed, field_dir, omega, &asked);
             if (g->o.shooter) {
                 shooter_command sc;
                 shooter_decide(&g->e, &g->p, &s, &sc);
@@ -383,10 +356,10 @@ static int play_episode(bridge *g, uint64_t seed, episode_result *res)
                 omega = sc.omega;
                 kick = sc.kick;
                 kick_speed = sslrl_world_kick_speed(&g->p);
-            } else if (ask(g, &asked)) {
+            } else if (ask(g, &s)) {
                 if (res->decisions == 1)
                     res->start_chance = g->reply.goal_chance;
-                double c = cos(asked.robot[2]), sn = sin(asked.robot[2]);
+                double c = cos(s.robot[2]), sn = sin(s.robot[2]);
                 vx = g->reply.vx * c - g->reply.vy * sn;
                 vy = g->reply.vx * sn + g->reply.vy * c;
                 omega = g->reply.omega;
@@ -442,7 +415,7 @@ static void usage(FILE *f)
     fprintf(f, "usage: sslrl-grsim -e EXP [-n EPISODES] [--first N] [--field divb|diva|paper]\n"
                "                   [--robot-id ID] [--yellow] [--keeper-id ID] [--shooter]\n"
                "                   [--request-url URL] [--reply-url URL] [--request-channel C]\n"
-               "                   [--reply-channel C] [--csv FILE] [--keeper-direct] [--lead-ms MS] [-q]\n"
+               "                   [--reply-channel C] [--csv FILE] [--keeper-direct] [-q]\n"
                "Plays test episodes SSLRL_TEST_SEED_BASE + first + 0..n-1 of experiment EXP in\n"
                "grSim through sslrl-server (or the hand-written shooter), judged by the\n"
                "project's terminal rules. The agent attacks the goal at +x; the keeper is\n"
@@ -452,9 +425,7 @@ static void usage(FILE *f)
                "(action, value; -1 when none); sslrl-trace --cut-kicks reads it. grSim's\n"
                "keeper follows the model's keeper (the one the server plans with), moved by\n"
                "the keeper rules beside it; --keeper-direct commands it the rules' wish at\n"
-               "its own position instead. --lead-ms asks the server about the state MS on\n"
-               "(whole 5 ms substeps), the agent moved on by the command grSim carries out\n"
-               "(default 0: the state as vision saw it).\n");
+               "its own position instead.\n");
 }
 
 static int parse(int argc, char **argv, options *o)
@@ -466,14 +437,14 @@ static int parse(int argc, char **argv, options *o)
     o->reply_url = SSLRL_DMM_REPLY_URL;
     o->request_channel = SSLRL_DMM_REQUEST_CHANNEL;
     o->reply_channel = SSLRL_DMM_REPLY_CHANNEL;
-    enum { O_FIRST = 256, O_ROBOT, O_YELLOW, O_KEEPER, O_SHOOTER, O_RQU, O_RPU, O_RQC, O_RPC, O_CSV, O_DIRECT, O_LEAD };
+    enum { O_FIRST = 256, O_ROBOT, O_YELLOW, O_KEEPER, O_SHOOTER, O_RQU, O_RPU, O_RQC, O_RPC, O_CSV, O_DIRECT };
     static const struct option opts[] = {
         {"experiment", 1, 0, 'e'}, {"episodes", 1, 0, 'n'},     {"first", 1, 0, O_FIRST},
         {"field", 1, 0, 'f'},      {"robot-id", 1, 0, O_ROBOT},  {"yellow", 0, 0, O_YELLOW},
         {"keeper-id", 1, 0, O_KEEPER}, {"shooter", 0, 0, O_SHOOTER},
         {"request-url", 1, 0, O_RQU}, {"reply-url", 1, 0, O_RPU},
         {"request-channel", 1, 0, O_RQC}, {"reply-channel", 1, 0, O_RPC},
-        {"csv", 1, 0, O_CSV},      {"keeper-direct", 0, 0, O_DIRECT}, {"lead-ms", 1, 0, O_LEAD},
+        {"csv", 1, 0, O_CSV},      {"keeper-direct", 0, 0, O_DIRECT},
         {"quiet", 0, 0, 'q'},      {"help", 0, 0, 'h'},
         {0, 0, 0, 0},
     };
@@ -495,7 +466,6 @@ static int parse(int argc, char **argv, options *o)
         case O_RPC: o->reply_channel = optarg; break;
         case O_CSV: o->csv = optarg; break;
         case O_DIRECT: o->keeper_direct = 1; break;
-        case O_LEAD: if (tool_double("--lead-ms", optarg, 0, 100, &o->lead_ms)) return 2; break;
         case 'q': o->quiet = 1; break;
         case 'h': usage(stdout); return 1;
         default: usage(stderr); return 2;
