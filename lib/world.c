@@ -981,7 +981,9 @@ void sslrl_state_mirror(const sslrl_state *in, sslrl_state *out)
 static double confined_reach(const sslrl_world_params *p)
 {
     const double gw = p->field.goal_width / 2;
-    return p->robot_model == SSLRL_ROBOT_SSL ? gw - p->robot_radius : gw;
+    if (p->robot_model != SSLRL_ROBOT_SSL)
+        return gw;
+    return gw > p->robot_radius ? gw - p->robot_radius : 0.0; /* a goal narrower than the body: its centre */
 }
 
 /* Where the keeper wants to be now. */

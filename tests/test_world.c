@@ -740,6 +740,15 @@ static void test_confined_keeper_stops_at_the_post(void **st)
         const double want = ssl ? gw - q.robot_radius : gw;
         print_message("%s keeper at y = %.4f\n", ssl ? "ssl" : "paper", s.keeper[1]);
         assert_true(fabs(s.keeper[1] + want) < 1e-9 && s.keeper[0] == gx);
+        if (!ssl)
+            continue;
+        /* a goal narrower than the body: the SSL keeper keeps to its centre */
+        q.field.goal_width = 0.15;
+        s.keeper[1] = 0.05;
+        s.keeper[3] = 0;
+        for (int i = 0; i < 200; i++, s.time += q.substep)
+            sslrl_world_keeper_move(&q, &s, q.substep);
+        assert_true(s.keeper[1] == 0.0);
     }
 }
 
