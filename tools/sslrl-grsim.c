@@ -221,14 +221,26 @@ static int ask(bridge *g, const sslrl_state *s)
 
 /* ---- one episode ------------------------------------------------------------------- */
 
+/* How far grSim's keeper stood from the model's, over frames (m). */
+typedef struct keeper_gap {
+    double sum, most;
+    long frames;
+} keeper_gap;
+
+static void gap_add(keeper_gap *g, double sum, double most, long frames)
+{
+    g->sum += sum;
+    g->most = most > g->most ? most : g->most;
+    g->frames += frames;
+}
+
 typedef struct episode_result {
     sslrl_outcome outcome;
     int decisions, missed;
     int kicked; /* the agent's kick fired */
     double time;
     double start_chance; /* the server's goal_chance at the first decision; -1: none */
-    double keeper_err, keeper_err_max; /* grSim's keeper from the model's: sum, most (m) */
-    int keeper_frames;
+    keeper_gap keeper;
 } episode_result;
 
 /* The project's terminal rules on what vision sees, plus the keeper's
@@ -274,9 +286,9 @@ static void write_csv_row(bridge *g, uint64_t seed, int frame, const sslrl_state
  * frames on (grSim's robot starts to follow a command that late: on the
  * runs of 2026-12-22 its keeper trailed the model's by four frames and ran
  * 12 cm past its stop), plus a pull onto its path; so grSim's keeper does
- * what the lookahead expects, not a late copy of it. --keeper-direct commands the rules' wish at grSim's keeper's own
- * position instead (sslrl_world_keeper_command; the runs before
- * 2026-12-22 noon). */
+ * what the lookahead expects, not a late copy of it. --keeper-direct
+ * commands the rules' wish at grSim's keeper's own position instead
+ * (sslrl_world_keeper_command; the runs before 2026-12-22 noon). */
 static void keeper_drive(bridge *g, const sslrl_state *s, double kv[2], double *err)
 {
     if (g->o.keeper_direct) {
@@ -382,9 +394,7 @@ static int play_episode(bridge *g, uint64_t seed, episode_result *res)
         if (s.keeper_mode != SSLRL_KEEPER_NONE) {
             double kv[2], err;
             keeper_drive(g, &s, kv, &err);
-            res->keeper_err += err;
-            res->keeper_err_max = err > res->keeper_err_max ? err : res->keeper_err_max;
-            res->keeper_frames++;
+            gap_add(&res->keeper, err, err, 1);
             command(g, g->o.keeper_id, !g->o.yellow, kv[0], kv[1], 0,
                     g->keeper.n ? g->keeper.x[0][2] : M_PI, 0);
         }
@@ -520,8 +530,7 @@ typedef struct tally {
     int unkicked;  /* failures without a kick */
     double chance; /* the sum of the server's goal chances at the start, */
     int n_chance;  /* over this many episodes */
-    double keeper_err, keeper_err_max; /* grSim's keeper from the model's (m) */
-    long keeper_frames;
+    keeper_gap keeper;
 } tally;
 
 static int run(bridge *g, tally *t)
@@ -542,10 +551,7 @@ static int run(bridge *g, tally *t)
             t->chance += r.start_chance;
             t->n_chance++;
         }
-        t->keeper_err += r.keeper_err;
-        t->keeper_frames += r.keeper_frames;
-        if (r.keeper_err_max > t->keeper_err_max)
-            t->keeper_err_max = r.keeper_err_max;
+        gap_add(&t->keeper, r.keeper.sum, r.keeper.most, r.keeper.frames);
         if (!g->o.quiet) {
             printf("episode %d seed %llu: %-9s %5.2f s, %3d decisions%s", i,
                    (unsigned long long)seed, sslrl_outcome_name(r.outcome), r.time, r.decisions,
@@ -574,9 +580,9 @@ static void report(const bridge *g, const tally *t)
     if (t->n_chance > 0) /* what the weights' value calibration promised, in its model world */
         printf("  mean goal chance the server gave at the start: %.3f (%d episodes)\n",
                t->chance / t->n_chance, t->n_chance);
-    if (t->keeper_frames > 0 && !g->o.keeper_direct)
+    if (t->keeper.frames > 0 && !g->o.keeper_direct)
         printf("  grSim's keeper from the model's: mean %.1f mm, most %.1f mm (%ld frames)\n",
-               1000 * t->keeper_err / t->keeper_frames, 1000 * t->keeper_err_max, t->keeper_frames);
+               1000 * t->keeper.sum / t->keeper.frames, 1000 * t->keeper.most, t->keeper.frames);
 }
 
 int main(int argc, char **argv)

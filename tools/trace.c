@@ -45,6 +45,12 @@ static void velocity(const row *rows, int i, int heading, double *out)
     }
 }
 
+/* Whether the ball moved over a step: by more than 2 mm. */
+static int ball_moved(const double from[2], const double to[2])
+{
+    return hypot(to[0] - from[0], to[1] - from[1]) > 0.002;
+}
+
 int trace_load(const char *path, trace *t, char *err, size_t errlen)
 {
     memset(t, 0, sizeof *t);
@@ -110,7 +116,7 @@ int trace_load(const char *path, trace *t, char *err, size_t errlen)
         s->cmd.kick = r->kick;
         memcpy(s->robot_end, e->r, sizeof e->r);
         memcpy(s->ball_end, e->b, sizeof e->b);
-        s->ball_moving = hypot(e->b[0] - r->b[0], e->b[1] - r->b[1]) > 0.002;
+        s->ball_moving = ball_moved(r->b, e->b);
     }
     free(rows);
     if (t->n == 0) {
@@ -193,7 +199,7 @@ int trace_replay(const trace *t, const sslrl_world_params *p, trace_errors *e, s
     return 0;
 }
 
-/* ---- kicked balls ------------------------------------------------------------- */
+/* ---- sslrl-grsim --csv files: kicked balls, and the server's decisions ---------- */
 
 /* One frame of sslrl-grsim --csv. */
 typedef struct bridge_row {
@@ -211,6 +217,16 @@ static int parse_bridge_row(const char *line, bridge_row *r)
                   &r->robot[2], &r->keeper[0], &r->keeper[1], &r->armed, &r->ball[2], &r->ball[3],
                   &r->robot[3], &r->robot[4], &r->robot[5], &r->keeper[2], &r->keeper[3], &r->touch,
                   &r->kicked, &r->action, &value) == 21;
+}
+
+/* What vision saw at row r into *s: the ball (taken as rolling: vision
+ * cannot see spin), the agent's pose and velocity. */
+static void bridge_row_state(const bridge_row *r, sslrl_state *s)
+{
+    memcpy(s->ball, r->ball, sizeof r->ball);
+    sslrl_state_assume_rolling(s);
+    memcpy(s->robot, r->robot, 3 * sizeof r->robot[0]);
+    memcpy(s->robot_vel, r->robot + 3, 3 * sizeof r->robot[0]);
 }
 
 /* Adds a copy of *k to *ks. Returns 0 or -1 (out of memory). */
@@ -239,10 +255,7 @@ static int cut_kick(const bridge_row *rows, int n, int i, const sslrl_experiment
     sslrl_state *s = &k->start;
     if (sslrl_experiment_start(e, p, r->seed, s) != 0) /* the keeper's mode and home */
         return 0;
-    memcpy(s->ball, r->ball, sizeof r->ball);
-    sslrl_state_assume_rolling(s);
-    memcpy(s->robot, r->robot, 3 * sizeof r->robot[0]);
-    memcpy(s->robot_vel, r->robot + 3, 3 * sizeof r->robot[0]);
+    bridge_row_state(r, s);
     if (s->keeper_mode != SSLRL_KEEPER_NONE)
         memcpy(s->keeper, r->keeper, sizeof r->keeper);
     s->time = (r->frame - 1) / GRSIM_FPS; /* a row's frame counts the frame it saw */
@@ -363,15 +376,12 @@ int trace_from_bridge(const char *path, int exp, const sslrl_world_params *p, tr
         memset(s, 0, sizeof *s);
         s->segment = (int)(r->seed % 1000000);
         s->start.touch_time = -1;
-        memcpy(s->start.ball, r->ball, sizeof r->ball);
-        sslrl_state_assume_rolling(&s->start);
-        memcpy(s->start.robot, r->robot, 3 * sizeof r->robot[0]);
-        memcpy(s->start.robot_vel, r->robot + 3, 3 * sizeof r->robot[0]);
+        bridge_row_state(r, &s->start);
         s->cmd = cmd;
         s->cmd.kick = 0;
         memcpy(s->robot_end, x->robot, sizeof s->robot_end);
         memcpy(s->ball_end, x->ball, sizeof s->ball_end);
-        s->ball_moving = hypot(x->ball[0] - r->ball[0], x->ball[1] - r->ball[1]) > 0.002;
+        s->ball_moving = ball_moved(r->ball, x->ball);
     }
     free(rows);
     if (t->n == had) {
