@@ -223,6 +223,26 @@ static void test_bad_arguments_and_files(void **st)
     assert_int_equal(run("grep -q 'experiment 2' %s/err.txt", dir), 0);
 }
 
+/* --latency-ms: commands that act late change what the episodes come to,
+ * and so does leading the decision's state by the latency; bad latencies
+ * and a lead without one are usage errors. */
+static void test_latency(void **st)
+{
+    (void)st;
+    const char *w = "weights/divb-ssl/exp4.sslrlw";
+    const char *runs[] = {"", "--latency-ms 15", "--latency-ms 15 --lead"};
+    for (int i = 0; i < 3; i++)
+        assert_int_equal(run("%s/sslrl-eval -q -n 4 %s --episodes-csv %s/lat%d.csv %s >/dev/null", bin,
+                             runs[i], dir, i, w), 0);
+    assert_int_not_equal(run("cmp -s %s/lat0.csv %s/lat1.csv", dir, dir), 0);
+    assert_int_not_equal(run("cmp -s %s/lat1.csv %s/lat2.csv", dir, dir), 0);
+    assert_int_equal(run("%s/sslrl-eval -n 1 --latency-ms 7 %s 2>%s/err.txt", bin, w, dir), 2);
+    assert_int_equal(run("grep -q 'whole number' %s/err.txt", dir), 0);
+    assert_int_equal(run("%s/sslrl-eval -n 1 --latency-ms 505 %s 2>/dev/null", bin, w), 2);
+    assert_int_equal(run("%s/sslrl-eval -n 1 --lead %s 2>/dev/null", bin, w), 2);
+    assert_int_equal(run("%s/sslrl-eval --scripted -e 1 --latency-ms 5 2>/dev/null", bin), 2);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -231,6 +251,7 @@ int main(void)
         cmocka_unit_test(test_mc_same_file),
         cmocka_unit_test(test_bad_arguments_and_files),
         cmocka_unit_test(test_reach_bound),
+        cmocka_unit_test(test_latency),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

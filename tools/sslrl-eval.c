@@ -9,6 +9,7 @@
 #include "sslrl/skill.h"
 #include "sslrl/weights.h"
 #include "calib.h"
+#include "late.h"
 #include "shooter.h"
 #include "tool_common.h"
 
@@ -49,6 +50,10 @@ static void usage(FILE *f)
             "      --as-seen      decide on the state as vision (and so sslrl-server) sees it:\n"
             "                     the ball taken as rolling, its spin unknown; the episode\n"
             "                     still moves on the true state\n"
+            "      --latency-ms L a robot that carries out each command L ms late (whole 5 ms\n"
+            "                     substeps, up to 10 decision steps; tools/late.h)\n"
+            "      --lead         with --latency-ms: decide on the state L ms on, moved on by\n"
+            "                     the commands in flight, as a DMM that knows its latency would\n"
             "      --reach        also count the reachable starts: those where a robot from rest,\n"
             "                     at the action set's top speed and the model's acceleration,\n"
             "                     could touch the ball's free path before it leaves the field\n"
@@ -61,8 +66,9 @@ static void usage(FILE *f)
 
 typedef struct options {
     long n, first, exp_id, groups, knots;
-    int scripted, shooter, json, quiet, validation, as_seen, reach;
+    int scripted, shooter, json, quiet, validation, as_seen, reach, lead;
     double gamma;          /* 0: the file's */
+    double latency_ms;     /* 0: commands act at once */
     const char *path, *field_name, *csv_path, *robot_name, *calib_path, *fit_path;
 } options;
 
@@ -76,7 +82,7 @@ static uint64_t seed_base(const options *o)
 /* Returns 0 to evaluate, 1 after --help, 2 on a usage error. */
 static int parse_args(int argc, char **argv, options *o)
 {
-    enum { O_FIRST = 256, O_SCRIPTED, O_GAMMA, O_FIELD, O_JSON, O_CSV, O_VALIDATION, O_ROBOT, O_CALIB, O_AS_SEEN, O_SHOOTER, O_FIT, O_GROUPS, O_KNOTS, O_REACH };
+    enum { O_FIRST = 256, O_SCRIPTED, O_GAMMA, O_FIELD, O_JSON, O_CSV, O_VALIDATION, O_ROBOT, O_CALIB, O_AS_SEEN, O_SHOOTER, O_FIT, O_GROUPS, O_KNOTS, O_REACH, O_LATENCY, O_LEAD };
     static const struct option longopts[] = {
         {"episodes", required_argument, 0, 'n'}, {"first", required_argument, 0, O_FIRST},
         {"experiment", required_argument, 0, 'e'}, {"scripted", no_argument, 0, O_SCRIPTED},
@@ -87,6 +93,7 @@ static int parse_args(int argc, char **argv, options *o)
         {"as-seen", no_argument, 0, O_AS_SEEN}, {"shooter", no_argument, 0, O_SHOOTER},
         {"fit-calibration", required_argument, 0, O_FIT}, {"knots", required_argument, 0, O_KNOTS},
         {"groups", required_argument, 0, O_GROUPS}, {"reach", no_argument, 0, O_REACH},
+        {"latency-ms", required_argument, 0, O_LATENCY}, {"lead", no_argument, 0, O_LEAD},
         {"quiet", no_argument, 0, 'q'},           {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0}};
     memset(o, 0, sizeof *o);
@@ -111,6 +118,8 @@ static int parse_args(int argc, char **argv, options *o)
         case O_CALIB: o->calib_path = optarg; break;
         case O_AS_SEEN: o->as_seen = 1; break;
         case O_REACH: o->reach = 1; break;
+        case O_LATENCY: bad |= tool_double("--latency-ms", optarg, 0, 1000, &o->latency_ms); break;
+        case O_LEAD: o->lead = 1; break;
         case O_FIT: o->fit_path = optarg; break;
         case O_GROUPS: bad |= tool_int("--groups", optarg, 1, 8, &o->groups); break;
         case O_KNOTS: bad |= tool_int("--knots", optarg, 1, SSLRL_CALIBRATION_MAX_KNOTS, &o->knots); break;
@@ -124,8 +133,12 @@ static int parse_args(int argc, char **argv, options *o)
         return 2;
     }
     o->path = o->scripted ? NULL : argv[optind];
-    if (o->scripted && (o->calib_path || o->as_seen)) {
-        fprintf(stderr, "sslrl-eval: --calibration-csv and --as-seen need a net\n");
+    if (o->scripted && (o->calib_path || o->as_seen || o->latency_ms > 0)) {
+        fprintf(stderr, "sslrl-eval: --calibration-csv, --as-seen and --latency-ms need a net\n");
+        return 2;
+    }
+    if (o->lead && o->latency_ms == 0) {
+        fprintf(stderr, "sslrl-eval: --lead needs --latency-ms\n");
         return 2;
     }
     if (o->groups * o->knots > SSLRL_CALIBRATION_MAX_KNOTS) {
@@ -133,7 +146,8 @@ static int parse_args(int argc, char **argv, options *o)
                 SSLRL_CALIBRATION_MAX_KNOTS);
         return 2;
     }
-    if (o->fit_path && (o->scripted || o->validation || o->as_seen || o->field_name || o->gamma)) {
+    if (o->fit_path && (o->scripted || o->validation || o->as_seen || o->field_name || o->gamma ||
+                        o->latency_ms > 0)) {
         fprintf(stderr, "sslrl-eval: --fit-calibration fits the file's own skill: a net, on its "
                         "own seeds, field and gamma (no --scripted, --validation, --as-seen, "
                         "--field, --gamma)\n");
@@ -149,6 +163,7 @@ typedef struct policy {
     sslrl_experiment e;
     sslrl_skill *k;
     sslrl_world *w;        /* the scripted baseline's, and --reach's */
+    late_robot late;       /* --latency-ms */
     sslrl_weights_meta meta; /* the weights file's */
     double *values, *costs; /* the current episode's decision values and
                                their calibrated costs */
@@ -197,6 +212,11 @@ static int set_up(options *o, policy *pl)
     int rc = SSLRL_OK;
     if (o->scripted || o->reach)
         rc = sslrl_world_create(&pl->p, &pl->w);
+    if (rc == SSLRL_OK && o->latency_ms > 0 &&
+        late_open(&pl->late, &pl->p, o->latency_ms * 1e-3, why, sizeof why) != 0) {
+        fprintf(stderr, "sslrl-eval: --latency-ms: %s\n", why);
+        return 2;
+    }
     if (rc == SSLRL_OK && !o->scripted && (o->field_name || o->gamma != meta->train.gamma)) {
         /* another world: the file's calibration does not describe it */
         sslrl_skill *file_skill = pl->k;
@@ -232,21 +252,28 @@ static void keep_value(void *user, const sslrl_state *s, const sslrl_decision *d
     pl->values[pl->n_values++] = d->value;
 }
 
-/* --as-seen: each decision on the state as vision sees it (the ball
- * rolling), each step from the true state. */
-static int play_as_seen(policy *pl, uint64_t seed, sslrl_state *fin, int *steps)
+/* --as-seen and --latency-ms: each decision on the state as seen (as
+ * vision sees it: the ball rolling; with --lead, moved on by the latency
+ * under the commands in flight), each step from the true state, by a
+ * robot that carries its commands out that late (late.h). */
+static int play_seen(const options *o, policy *pl, uint64_t seed, sslrl_state *fin, int *steps)
 {
     int rc = sslrl_experiment_start(&pl->e, &pl->p, seed, fin);
+    late_reset(&pl->late);
     *steps = 0;
     while (rc == SSLRL_OK && fin->outcome == SSLRL_OUTCOME_NONE) {
         sslrl_state seen = *fin;
-        sslrl_state_assume_rolling(&seen);
+        if (o->lead)
+            late_lead(&pl->late, fin, &seen);
+        if (o->as_seen)
+            sslrl_state_assume_rolling(&seen);
         sslrl_decision d;
         if ((rc = sslrl_skill_decide(pl->k, &seen, &d)) != SSLRL_OK)
             break;
         keep_value(pl, &seen, &d, d.action);
-        rc = sslrl_skill_transition(pl->k, fin, d.action, fin);
         ++*steps;
+        rc = o->latency_ms > 0 ? late_step(&pl->late, fin, &d.command)
+                               : sslrl_skill_transition(pl->k, fin, d.action, fin);
     }
     return rc;
 }
@@ -256,8 +283,8 @@ static int play_as_seen(policy *pl, uint64_t seed, sslrl_state *fin, int *steps)
 static int play_one(const options *o, policy *pl, uint64_t seed, sslrl_state *fin, int *steps)
 {
     pl->n_values = 0;
-    if (pl->k && o->as_seen)
-        return play_as_seen(pl, seed, fin, steps);
+    if (pl->k && (o->as_seen || o->latency_ms > 0))
+        return play_seen(o, pl, seed, fin, steps);
     if (pl->k)
         return sslrl_skill_play(pl->k, seed, 0, NULL, keep_value, pl, fin, steps);
     *steps = 0;
@@ -517,5 +544,7 @@ int main(int argc, char **argv)
     free(pl.costs);
     sslrl_skill_destroy(pl.k);
     sslrl_world_destroy(pl.w);
+    if (o.latency_ms > 0)
+        late_close(&pl.late);
     return rc;
 }
