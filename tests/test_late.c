@@ -144,6 +144,40 @@ static void test_kick_in_flight(void **st)
     late_close(&l);
 }
 
+/* A latency of a step and a part (65 ms): a turning command acts from
+ * 65 ms to 115 ms in its own field direction (that of the heading it
+ * started at: the next step's first part goes on in it), and the lead
+ * from a step's start is the state 65 ms on. Equal to plain steps of the
+ * same commands to rounding. */
+static void test_step_and_a_part(void **st)
+{
+    (void)st;
+    sslrl_world_params p = params();
+    late_robot l;
+    char why[160];
+    assert_int_equal(late_open(&l, &p, 0.065, why, sizeof why), 0);
+    assert_int_equal(l.q, 1);
+    const sslrl_state s0 = at_rest(&p);
+    const sslrl_command c = {0.4, 1.5, 3.0, 0}, still = {0, 0, 0, 0};
+    /* plain: at rest to 65 ms, c for 50 ms, then still */
+    const sslrl_state P = plain(p, p.decision_step, &s0, &c);
+    const sslrl_state P35 = plain(p, 0.035, &P, &still), P50 = plain(p, p.decision_step, &P, &still);
+    sslrl_state s = s0, led;
+    assert_int_equal(late_step(&l, &s, &c), SSLRL_OK);     /* 0-50 ms: at rest */
+    assert_memory_equal(s.robot, s0.robot, sizeof s.robot);
+    assert_int_equal(late_step(&l, &s, &still), SSLRL_OK); /* 50-100: c from 65 */
+    late_lead(&l, &s, &led);                               /* 100 -> 165 ms */
+    for (int k = 0; k < 3; k++)
+        assert_true(fabs(led.robot[k] - P50.robot[k]) < 1e-9);
+    assert_int_equal(late_step(&l, &s, &still), SSLRL_OK); /* 100-150: c to 115 */
+    for (int k = 0; k < 3; k++) {
+        assert_true(fabs(s.robot[k] - P35.robot[k]) < 1e-9);
+        assert_true(fabs(s.robot_vel[k] - P35.robot_vel[k]) < 1e-9);
+    }
+    assert_true(fabs(P.robot[2] - s0.robot[2]) > 0.03); /* it did turn, so the frame mattered */
+    late_close(&l);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -151,6 +185,7 @@ int main(void)
         cmocka_unit_test(test_one_step_late),
         cmocka_unit_test(test_part_of_a_step),
         cmocka_unit_test(test_kick_in_flight),
+        cmocka_unit_test(test_step_and_a_part),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -28,7 +28,7 @@ int late_open(late_robot *l, const sslrl_world_params *p, double latency_s, char
     if (rc != SSLRL_OK) {
         snprintf(why, n, "cannot create its worlds: %s", sslrl_strerror(rc));
         late_close(l);
-        return -1;
+        return -2;
     }
     return 0;
 }
@@ -41,7 +41,21 @@ void late_close(late_robot *l)
     memset(l, 0, sizeof *l);
 }
 
-void late_reset(late_robot *l) { memset(l->flight, 0, sizeof l->flight); }
+void late_reset(late_robot *l)
+{
+    memset(l->flight, 0, sizeof l->flight);
+    l->acting_heading = 0;
+}
+
+/* The acting command from the heading h on: its direction kept in the
+ * field, its kick spent. */
+static sslrl_command acting_from(const late_robot *l, double h)
+{
+    sslrl_command c = l->flight[0];
+    c.theta = sslrl_wrap_angle(c.theta + l->acting_heading - h);
+    c.kick = 0;
+    return c;
+}
 
 /* One step of world w from *s under c; a kick it fires followed (with
  * whole steps, the robot still) to the outcome. */
@@ -64,19 +78,19 @@ static int run(late_robot *l, sslrl_world *w, sslrl_state *s, const sslrl_comman
     return rc;
 }
 
-/* The step from *s whose acting command is seq[0] (its kick spent) and
- * whose next is seq[1]: r of seq[0], then the rest of seq[1] (a whole
- * step of seq[1] when r = 0). */
-static int two_parts(late_robot *l, sslrl_state *s, const sslrl_command seq[2], int follow)
+/* The step from *s: r of the acting command, then the rest of `next`,
+ * which starts to act there (a whole step of it when r = 0). */
+static int two_parts(late_robot *l, sslrl_state *s, const sslrl_command *next)
 {
-    if (!l->part[0])
-        return run(l, l->whole, s, &seq[1], follow);
-    sslrl_command acting = seq[0];
-    acting.kick = 0;
-    int rc = run(l, l->part[0], s, &acting, follow);
-    if (rc == SSLRL_OK && s->outcome == SSLRL_OUTCOME_NONE)
-        rc = run(l, l->part[1], s, &seq[1], follow);
-    return rc;
+    int rc = SSLRL_OK;
+    if (l->part[0]) {
+        const sslrl_command acting = acting_from(l, s->robot[2]);
+        rc = run(l, l->part[0], s, &acting, 1);
+        if (rc != SSLRL_OK || s->outcome != SSLRL_OUTCOME_NONE)
+            return rc;
+    }
+    l->acting_heading = s->robot[2];
+    return run(l, l->part[0] ? l->part[1] : l->whole, s, next, 1);
 }
 
 void late_lead(late_robot *l, const sslrl_state *s, sslrl_state *out)
@@ -85,8 +99,7 @@ void late_lead(late_robot *l, const sslrl_state *s, sslrl_state *out)
     sslrl_state on = *s;
     int rc = SSLRL_OK;
     if (l->part[0]) { /* the first r under the acting command */
-        sslrl_command acting = l->flight[0];
-        acting.kick = 0;
+        const sslrl_command acting = acting_from(l, s->robot[2]);
         rc = run(l, l->part[0], &on, &acting, 0);
     }
     for (int i = 1; i <= l->q && rc == SSLRL_OK && on.outcome == SSLRL_OUTCOME_NONE; i++)
@@ -97,8 +110,8 @@ void late_lead(late_robot *l, const sslrl_state *s, sslrl_state *out)
 
 int late_step(late_robot *l, sslrl_state *s, const sslrl_command *c)
 {
-    sslrl_command seq[2] = {l->flight[0], l->q > 0 ? l->flight[1] : *c};
-    const int rc = two_parts(l, s, seq, 1);
+    const sslrl_command next = l->q > 0 ? l->flight[1] : *c;
+    const int rc = two_parts(l, s, &next);
     memmove(&l->flight[0], &l->flight[1], (size_t)l->q * sizeof l->flight[0]);
     l->flight[l->q] = *c;
     return rc;

@@ -50,8 +50,9 @@ static void usage(FILE *f)
             "      --as-seen      decide on the state as vision (and so sslrl-server) sees it:\n"
             "                     the ball taken as rolling, its spin unknown; the episode\n"
             "                     still moves on the true state\n"
-            "      --latency-ms L a robot that carries out each command L ms late (whole 5 ms\n"
-            "                     substeps, up to 10 decision steps; tools/late.h)\n"
+            "      --latency-ms L a robot that carries out each command L ms late (whole\n"
+            "                     substeps of the file's world, up to 10 decision steps;\n"
+            "                     tools/late.h)\n"
             "      --lead         with --latency-ms: decide on the state L ms on, moved on by\n"
             "                     the commands in flight, as a DMM that knows its latency would\n"
             "      --reach        also count the reachable starts: those where a robot from rest,\n"
@@ -138,7 +139,7 @@ static int parse_args(int argc, char **argv, options *o)
         return 2;
     }
     if (o->lead && o->latency_ms == 0) {
-        fprintf(stderr, "sslrl-eval: --lead needs --latency-ms\n");
+        fprintf(stderr, "sslrl-eval: --lead needs a --latency-ms above 0\n");
         return 2;
     }
     if (o->groups * o->knots > SSLRL_CALIBRATION_MAX_KNOTS) {
@@ -150,7 +151,7 @@ static int parse_args(int argc, char **argv, options *o)
                         o->latency_ms > 0)) {
         fprintf(stderr, "sslrl-eval: --fit-calibration fits the file's own skill: a net, on its "
                         "own seeds, field and gamma (no --scripted, --validation, --as-seen, "
-                        "--field, --gamma)\n");
+                        "--field, --gamma, --latency-ms)\n");
         return 2;
     }
     return 0;
@@ -212,10 +213,12 @@ static int set_up(options *o, policy *pl)
     int rc = SSLRL_OK;
     if (o->scripted || o->reach)
         rc = sslrl_world_create(&pl->p, &pl->w);
-    if (rc == SSLRL_OK && o->latency_ms > 0 &&
-        late_open(&pl->late, &pl->p, o->latency_ms * 1e-3, why, sizeof why) != 0) {
+    const int late = rc == SSLRL_OK && o->latency_ms > 0
+                         ? late_open(&pl->late, &pl->p, o->latency_ms * 1e-3, why, sizeof why)
+                         : 0;
+    if (late != 0) {
         fprintf(stderr, "sslrl-eval: --latency-ms: %s\n", why);
-        return 2;
+        return late == -1 ? 2 : 1;
     }
     if (rc == SSLRL_OK && !o->scripted && (o->field_name || o->gamma != meta->train.gamma)) {
         /* another world: the file's calibration does not describe it */
@@ -263,10 +266,13 @@ static int play_seen(const options *o, policy *pl, uint64_t seed, sslrl_state *f
     *steps = 0;
     while (rc == SSLRL_OK && fin->outcome == SSLRL_OUTCOME_NONE) {
         sslrl_state seen = *fin;
-        if (o->lead)
-            late_lead(&pl->late, fin, &seen);
-        if (o->as_seen)
+        if (o->as_seen) /* as vision sees it, */
             sslrl_state_assume_rolling(&seen);
+        if (o->lead) { /* and led from there */
+            late_lead(&pl->late, &seen, &seen);
+            if (o->as_seen)
+                sslrl_state_assume_rolling(&seen);
+        }
         sslrl_decision d;
         if ((rc = sslrl_skill_decide(pl->k, &seen, &d)) != SSLRL_OK)
             break;
@@ -490,6 +496,8 @@ static void report(const options *o, const tally *t)
         for (int c = 1; c < SSLRL_OUTCOME_COUNT; c++)
             printf("%s\"%s\": %d", c > 1 ? ", " : "", sslrl_outcome_name((sslrl_outcome)c), t->causes[c]);
         printf("}, \"mean_steps\": %.1f, \"seconds\": %.1f", (double)t->total_steps / n, t->seconds);
+        if (o->latency_ms > 0)
+            printf(", \"latency_ms\": %g, \"lead\": %s", o->latency_ms, o->lead ? "true" : "false");
         if (o->reach)
             printf(", \"reachable\": %d", t->reachable);
         if (have_calib)
