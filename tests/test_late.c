@@ -55,6 +55,13 @@ static sslrl_state plain(sslrl_world_params p, double dt, const sslrl_state *s, 
     return out;
 }
 
+/* A late robot of world p that late_open() must accept. */
+static void open_late(late_robot *l, const sslrl_world_params *p, double latency_s)
+{
+    char why[160];
+    assert_int_equal(late_open(l, p, latency_s, why, sizeof why), 0);
+}
+
 static void test_refused(void **st)
 {
     (void)st;
@@ -78,8 +85,7 @@ static void test_one_step_late(void **st)
     (void)st;
     sslrl_world_params p = params();
     late_robot l;
-    char why[160];
-    assert_int_equal(late_open(&l, &p, p.decision_step, why, sizeof why), 0);
+    open_late(&l, &p, p.decision_step);
     assert_int_equal(l.q, 1);
     const sslrl_state s0 = at_rest(&p);
     const sslrl_command c = {0.3, 1.5, 2.0, 0}, c2 = {-1.0, 0.5, 0.0, 0};
@@ -103,8 +109,7 @@ static void test_part_of_a_step(void **st)
     (void)st;
     sslrl_world_params p = params();
     late_robot l;
-    char why[160];
-    assert_int_equal(late_open(&l, &p, 0.015, why, sizeof why), 0);
+    open_late(&l, &p, 0.015);
     assert_int_equal(l.q, 0);
     assert_non_null(l.part[0]);
     const sslrl_state s0 = at_rest(&p);
@@ -126,8 +131,7 @@ static void test_kick_in_flight(void **st)
     (void)st;
     sslrl_world_params p = params();
     late_robot l;
-    char why[160];
-    assert_int_equal(late_open(&l, &p, p.decision_step, why, sizeof why), 0);
+    open_late(&l, &p, p.decision_step);
     sslrl_state s = at_rest(&p);
     s.robot[0] = 2.0; /* 2.5 m from the goal at +x, facing it */
     s.ball[0] = s.robot[0] + sslrl_world_front_distance(&p) + 0.002;
@@ -154,8 +158,7 @@ static void test_step_and_a_part(void **st)
     (void)st;
     sslrl_world_params p = params();
     late_robot l;
-    char why[160];
-    assert_int_equal(late_open(&l, &p, 0.065, why, sizeof why), 0);
+    open_late(&l, &p, 0.065);
     assert_int_equal(l.q, 1);
     const sslrl_state s0 = at_rest(&p);
     const sslrl_command c = {0.4, 1.5, 3.0, 0}, still = {0, 0, 0, 0};
