@@ -255,6 +255,8 @@ static void test_decisions_from_bridge(void **state)
                   te.heading_median);
     assert_true(hypot(s1.robot[0] - s0.robot[0], s1.robot[1] - s0.robot[1]) > 0.01); /* it moved */
     assert_true(te.robot_max < 5e-4 && te.heading_median < 1e-3);
+    /* the velocity at the step's end: the file's row 3 frames on, to its 4 decimals */
+    assert_true(te.vel_p90 < 2e-4 && te.omega_p90 < 2e-4);
     /* appended to: the same file again gives two */
     assert_int_equal(trace_from_bridge("build/bridge-decisions.csv", 1, &p, &t, err, sizeof err), 0);
     assert_int_equal(t.n, 2);
@@ -483,6 +485,34 @@ static void test_command_heading(void **state)
     assert_float_equal(grsim_command_heading(0.0, 0.2, 0, alpha, fps), 0.5 / 60 * 0.5 * 0.2, 1e-15);
 }
 
+/* The bridge's ramp: the SSL model robot's velocity some time after a
+ * command, within its acceleration (a vector) and turning limits. */
+static void test_ramp(void **state)
+{
+    (void)state;
+    const double v0[3] = {1.0, 0.0, 2.0};
+    /* within reach: the command itself */
+    double v[3] = {1.1, 0.05, 2.5};
+    grsim_ramp(v0, 2.3, 33, 0.05, v);
+    assert_true(v[0] == 1.1 && v[1] == 0.05 && v[2] == 2.5);
+    /* turned round: 2.3 m/s^2 x 0.1 s along the change, not along the command */
+    double w[3] = {-1.0, 0.0, -10.0};
+    grsim_ramp(v0, 2.3, 33, 0.1, w);
+    assert_float_equal(w[0], 1.0 - 0.23, 1e-12);
+    assert_float_equal(w[1], 0.0, 1e-12);
+    assert_float_equal(w[2], 2.0 - 3.3, 1e-12);
+    /* sideways: the change is limited as a vector, its direction kept */
+    double u[3] = {1.0, 2.0, 2.0};
+    grsim_ramp(v0, 2.0, 33, 0.5, u);
+    assert_float_equal(u[0], 1.0, 1e-12);
+    assert_float_equal(u[1], 1.0, 1e-12);
+    assert_float_equal(hypot(u[0] - v0[0], u[1] - v0[1]), 1.0, 1e-12);
+    /* no time: the velocity it has */
+    double z[3] = {3.0, -3.0, 9.0};
+    grsim_ramp(v0, 2.3, 33, 0, z);
+    assert_true(z[0] == v0[0] && z[1] == v0[1] && z[2] == v0[2]);
+}
+
 static void test_placement_encode(void **state)
 {
     (void)state;
@@ -530,6 +560,7 @@ int main(void)
         cmocka_unit_test(test_command_encode),
         cmocka_unit_test(test_placement_encode),
         cmocka_unit_test(test_command_heading),
+        cmocka_unit_test(test_ramp),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -138,6 +138,23 @@ static inline double grsim_command_heading(double h, double w, double omega, dou
     return h + 0.5 / fps * 0.5 * (w + w_next);
 }
 
+/* The velocity (vx vy in the field frame, omega) that a robot moving at
+ * v0 has t seconds after it was commanded v, when its velocity moves
+ * towards the command by at most accel (m/s^2, as a vector) and its
+ * turning rate by at most alpha (rad/s^2): the SSL model's robot. Writes
+ * it over v. */
+static inline void grsim_ramp(const double v0[3], double accel, double alpha, double t, double v[3])
+{
+    const double dx = v[0] - v0[0], dy = v[1] - v0[1], dw = v[2] - v0[2];
+    const double lim = accel * t, n = sqrt(dx * dx + dy * dy), wl = alpha * t;
+    if (n > lim) {
+        v[0] = v0[0] + dx * lim / n;
+        v[1] = v0[1] + dy * lim / n;
+    }
+    if (dw > wl || dw < -wl)
+        v[2] = v0[2] + (dw > 0 ? wl : -wl);
+}
+
 /* The velocity at the newest of three samples 1/fps apart (a, b, c, newest
  * first): exact under constant acceleration. */
 static inline double grsim_velocity3(double a, double b, double c, double fps)

@@ -37,6 +37,7 @@
 
 typedef struct options {
     int exp, episodes, first, robot_id, yellow, keeper_id, shooter, quiet, keeper_direct;
+    double ramp; /* --ramp LEAD: -1 off, or the frames by which the model's velocity is led */
     const char *field, *request_url, *reply_url, *request_channel, *reply_channel, *csv;
 } options;
 
@@ -343,6 +344,7 @@ static int play_episode(bridge *g, uint64_t seed, episode_result *res)
     sslrl_dmm_begin(&g->dmm, g->o.robot_id, g->o.exp, 1);
     double touch = -1, field_dir = 0, speed = 0, omega = 0, kick_speed = 0;
     int kicked = 0, armed = 0, frame = 0;
+    double v0[3] = {0, 0, 0}; /* --ramp: the velocity seen at the decision */
     for (;;) {
         double t = frame / FPS;
         vision_state(g, &start, t, touch, kicked, &s);
@@ -358,6 +360,7 @@ static int play_episode(bridge *g, uint64_t seed, episode_result *res)
         int decided = -1;
         if (frame % FRAMES_PER_DECISION == 0) {
             res->decisions++;
+            memcpy(v0, s.robot_vel, sizeof v0);
             double vx = 0, vy = 0;
             int kick = 0;
             if (g->o.shooter) {
@@ -388,9 +391,12 @@ static int play_episode(bridge *g, uint64_t seed, episode_result *res)
             speed = hypot(vx, vy);
             armed = kick && !kicked;
         }
-        const double h = grsim_command_heading(s.robot[2], s.robot_vel[2], omega, g->p.robot_alpha, FPS);
-        command(g, g->o.robot_id, g->o.yellow, speed * cos(field_dir), speed * sin(field_dir), omega, h,
-                armed ? kick_speed : 0);
+        double v[3] = {speed * cos(field_dir), speed * sin(field_dir), omega};
+        if (g->o.ramp >= 0) /* the model robot's velocity, ramp frames on */
+            grsim_ramp(v0, g->p.robot_accel, g->p.robot_alpha,
+                       (frame % FRAMES_PER_DECISION + 1 + g->o.ramp) / FPS, v);
+        const double h = grsim_command_heading(s.robot[2], s.robot_vel[2], v[2], g->p.robot_alpha, FPS);
+        command(g, g->o.robot_id, g->o.yellow, v[0], v[1], v[2], h, armed ? kick_speed : 0);
         if (s.keeper_mode != SSLRL_KEEPER_NONE) {
             double kv[2], err;
             keeper_drive(g, &s, kv, &err);
@@ -425,7 +431,8 @@ static void usage(FILE *f)
     fprintf(f, "usage: sslrl-grsim -e EXP [-n EPISODES] [--first N] [--field divb|diva|paper]\n"
                "                   [--robot-id ID] [--yellow] [--keeper-id ID] [--shooter]\n"
                "                   [--request-url URL] [--reply-url URL] [--request-channel C]\n"
-               "                   [--reply-channel C] [--csv FILE] [--keeper-direct] [-q]\n"
+               "                   [--reply-channel C] [--csv FILE] [--keeper-direct]\n"
+               "                   [--ramp LEAD] [-q]\n"
                "Plays test episodes SSLRL_TEST_SEED_BASE + first + 0..n-1 of experiment EXP in\n"
                "grSim through sslrl-server (or the hand-written shooter), judged by the\n"
                "project's terminal rules. The agent attacks the goal at +x; the keeper is\n"
@@ -435,19 +442,23 @@ static void usage(FILE *f)
                "(action, value; -1 when none); sslrl-trace --cut-kicks reads it. grSim's\n"
                "keeper follows the model's keeper (the one the server plans with), moved by\n"
                "the keeper rules beside it; --keeper-direct commands it the rules' wish at\n"
-               "its own position instead.\n");
+               "its own position instead. --ramp LEAD sends the agent, every frame, the\n"
+               "velocity the SSL model's robot has LEAD frames after that frame, from the\n"
+               "velocity vision saw at the decision (grSim's robot then follows the model's\n"
+               "acceleration and turning; alone it limits only a command's change of speed).\n");
 }
 
 static int parse(int argc, char **argv, options *o)
 {
     memset(o, 0, sizeof *o);
     o->episodes = 200;
+    o->ramp = -1;
     o->field = "divb";
     o->request_url = SSLRL_DMM_REQUEST_URL;
     o->reply_url = SSLRL_DMM_REPLY_URL;
     o->request_channel = SSLRL_DMM_REQUEST_CHANNEL;
     o->reply_channel = SSLRL_DMM_REPLY_CHANNEL;
-    enum { O_FIRST = 256, O_ROBOT, O_YELLOW, O_KEEPER, O_SHOOTER, O_RQU, O_RPU, O_RQC, O_RPC, O_CSV, O_DIRECT };
+    enum { O_FIRST = 256, O_ROBOT, O_YELLOW, O_KEEPER, O_SHOOTER, O_RQU, O_RPU, O_RQC, O_RPC, O_CSV, O_DIRECT, O_RAMP };
     static const struct option opts[] = {
         {"experiment", 1, 0, 'e'}, {"episodes", 1, 0, 'n'},     {"first", 1, 0, O_FIRST},
         {"field", 1, 0, 'f'},      {"robot-id", 1, 0, O_ROBOT},  {"yellow", 0, 0, O_YELLOW},
@@ -455,6 +466,7 @@ static int parse(int argc, char **argv, options *o)
         {"request-url", 1, 0, O_RQU}, {"reply-url", 1, 0, O_RPU},
         {"request-channel", 1, 0, O_RQC}, {"reply-channel", 1, 0, O_RPC},
         {"csv", 1, 0, O_CSV},      {"keeper-direct", 0, 0, O_DIRECT},
+        {"ramp", 1, 0, O_RAMP},
         {"quiet", 0, 0, 'q'},      {"help", 0, 0, 'h'},
         {0, 0, 0, 0},
     };
@@ -476,6 +488,10 @@ static int parse(int argc, char **argv, options *o)
         case O_RPC: o->reply_channel = optarg; break;
         case O_CSV: o->csv = optarg; break;
         case O_DIRECT: o->keeper_direct = 1; break;
+        case O_RAMP:
+            if (tool_double("--ramp", optarg, 0, 10, &o->ramp))
+                return 2;
+            break;
         case 'q': o->quiet = 1; break;
         case 'h': usage(stdout); return 1;
         default: usage(stderr); return 2;

@@ -27,11 +27,12 @@
 static void print_errors(const char *name, const trace_errors *e)
 {
     printf("%-10s %4d steps  robot %5.1f / %5.1f / %6.1f mm  heading %.4f / %.4f rad  "
-           "ball %5.1f / %5.1f / %6.1f mm  moving ball (%d) %5.1f / %5.1f mm\n",
+           "ball %5.1f / %5.1f / %6.1f mm  moving ball (%d) %5.1f / %5.1f mm  "
+           "velocity %.3f / %.3f m/s  turning %.2f / %.2f rad/s\n",
            name, e->n, 1e3 * e->robot_median, 1e3 * e->robot_p90, 1e3 * e->robot_max,
            e->heading_median, e->heading_p90, 1e3 * e->ball_median, 1e3 * e->ball_p90,
            1e3 * e->ball_max, e->n_ball_moving, 1e3 * e->moving_ball_median,
-           1e3 * e->moving_ball_p90);
+           1e3 * e->moving_ball_p90, e->vel_median, e->vel_p90, e->omega_median, e->omega_p90);
 }
 
 /* What the one-step fit minimises: medians and p90s of robot and

@@ -115,6 +115,7 @@ int trace_load(const char *path, trace *t, char *err, size_t errlen)
         s->cmd.omega = r->omega;
         s->cmd.kick = r->kick;
         memcpy(s->robot_end, e->r, sizeof e->r);
+        velocity(rows, (int)i + 3, 1, s->robot_vel_end);
         memcpy(s->ball_end, e->b, sizeof e->b);
         s->ball_moving = ball_moved(r->b, e->b);
     }
@@ -166,12 +167,12 @@ int trace_replay(const trace *t, const sslrl_world_params *p, trace_errors *e, s
     sslrl_world *w;
     if (sslrl_world_create(&q, &w) != 0)
         return -1;
-    double *er = malloc(4 * (size_t)t->n * sizeof *er);
+    double *er = malloc(6 * (size_t)t->n * sizeof *er);
     if (!er) {
         sslrl_world_destroy(w);
         return -1;
     }
-    double *eh = er + t->n, *eb = eh + t->n, *em = eb + t->n;
+    double *eh = er + t->n, *eb = eh + t->n, *em = eb + t->n, *ev = em + t->n, *ew = ev + t->n;
     int nm = 0;
     for (int i = 0; i < t->n; i++) {
         const trace_step *s = &t->steps[i];
@@ -184,6 +185,8 @@ int trace_replay(const trace *t, const sslrl_world_params *p, trace_errors *e, s
         er[i] = hypot(st.robot[0] - s->robot_end[0], st.robot[1] - s->robot_end[1]);
         eh[i] = fabs(sslrl_wrap_angle(st.robot[2] - s->robot_end[2]));
         eb[i] = hypot(st.ball[0] - s->ball_end[0], st.ball[1] - s->ball_end[1]);
+        ev[i] = hypot(st.robot_vel[0] - s->robot_vel_end[0], st.robot_vel[1] - s->robot_vel_end[1]);
+        ew[i] = fabs(st.robot_vel[2] - s->robot_vel_end[2]);
         if (s->ball_moving)
             em[nm++] = eb[i];
     }
@@ -193,6 +196,8 @@ int trace_replay(const trace *t, const sslrl_world_params *p, trace_errors *e, s
     e->n_ball_moving = nm;
     quantiles(er, t->n, &e->robot_median, &e->robot_p90, &e->robot_max);
     quantiles(eh, t->n, &e->heading_median, &e->heading_p90, NULL);
+    quantiles(ev, t->n, &e->vel_median, &e->vel_p90, NULL);
+    quantiles(ew, t->n, &e->omega_median, &e->omega_p90, NULL);
     quantiles(eb, t->n, &e->ball_median, &e->ball_p90, &e->ball_max);
     quantiles(em, nm, &e->moving_ball_median, &e->moving_ball_p90, NULL);
     free(er);
@@ -380,6 +385,7 @@ int trace_from_bridge(const char *path, int exp, const sslrl_world_params *p, tr
         s->cmd = cmd;
         s->cmd.kick = 0;
         memcpy(s->robot_end, x->robot, sizeof s->robot_end);
+        memcpy(s->robot_vel_end, x->robot + 3, sizeof s->robot_vel_end);
         memcpy(s->ball_end, x->ball, sizeof s->ball_end);
         s->ball_moving = ball_moved(r->ball, x->ball);
     }

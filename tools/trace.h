@@ -18,6 +18,7 @@ typedef struct trace_step {
     sslrl_state start;
     sslrl_command cmd;
     double robot_end[3];
+    double robot_vel_end[3]; /* vx vy omega seen at the step's end */
     double ball_end[2];
     int ball_moving; /* the ball moved by more than 2 mm over the step */
 } trace_step;
@@ -35,6 +36,8 @@ typedef struct trace_errors {
     int n, n_ball_moving;
     double robot_median, robot_p90, robot_max;       /* metres */
     double heading_median, heading_p90;              /* radians */
+    double vel_median, vel_p90;                      /* m/s: the robot's velocity (a vector) */
+    double omega_median, omega_p90;                  /* rad/s: its turning rate */
     double ball_median, ball_p90, ball_max;          /* metres, every step */
     double moving_ball_median, moving_ball_p90;      /* metres, steps with a moving ball */
 } trace_errors;
