@@ -47,16 +47,6 @@ void late_reset(late_robot *l)
     l->acting_heading = 0;
 }
 
-/* The acting command from the heading h on: its direction kept in the
- * field, its kick spent. */
-static sslrl_command acting_from(const late_robot *l, double h)
-{
-    sslrl_command c = l->flight[0];
-    c.theta = sslrl_wrap_angle(c.theta + l->acting_heading - h);
-    c.kick = 0;
-    return c;
-}
-
 /* One step of world w from *s under c; a kick it fires followed (with
  * whole steps, the robot still) to the outcome. */
 static int run(late_robot *l, sslrl_world *w, sslrl_state *s, const sslrl_command *c, int follow)
@@ -78,14 +68,24 @@ static int run(late_robot *l, sslrl_world *w, sslrl_state *s, const sslrl_comman
     return rc;
 }
 
+/* The first r from *s under the acting command: its direction kept in
+ * the field from the heading at which it started to act, its kick spent
+ * (it fired when the command started). */
+static int run_acting(late_robot *l, sslrl_state *s, int follow)
+{
+    sslrl_command c = l->flight[0];
+    c.theta = sslrl_wrap_angle(c.theta + l->acting_heading - s->robot[2]);
+    c.kick = 0;
+    return run(l, l->part[0], s, &c, follow);
+}
+
 /* The step from *s: r of the acting command, then the rest of `next`,
  * which starts to act there (a whole step of it when r = 0). */
 static int two_parts(late_robot *l, sslrl_state *s, const sslrl_command *next)
 {
     int rc = SSLRL_OK;
     if (l->part[0]) {
-        const sslrl_command acting = acting_from(l, s->robot[2]);
-        rc = run(l, l->part[0], s, &acting, 1);
+        rc = run_acting(l, s, 1);
         if (rc != SSLRL_OK || s->outcome != SSLRL_OUTCOME_NONE)
             return rc;
     }
@@ -98,10 +98,8 @@ void late_lead(late_robot *l, const sslrl_state *s, sslrl_state *out)
     *out = *s;
     sslrl_state on = *s;
     int rc = SSLRL_OK;
-    if (l->part[0]) { /* the first r under the acting command */
-        const sslrl_command acting = acting_from(l, s->robot[2]);
-        rc = run(l, l->part[0], &on, &acting, 0);
-    }
+    if (l->part[0])
+        rc = run_acting(l, &on, 0);
     for (int i = 1; i <= l->q && rc == SSLRL_OK && on.outcome == SSLRL_OUTCOME_NONE; i++)
         rc = run(l, l->whole, &on, &l->flight[i], 0);
     if (rc == SSLRL_OK && on.outcome == SSLRL_OUTCOME_NONE)

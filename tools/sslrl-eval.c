@@ -552,7 +552,6 @@ int main(int argc, char **argv)
     free(pl.costs);
     sslrl_skill_destroy(pl.k);
     sslrl_world_destroy(pl.w);
-    if (o.latency_ms > 0)
-        late_close(&pl.late);
+    late_close(&pl.late); /* nothing to close without --latency-ms */
     return rc;
 }
