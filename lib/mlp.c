@@ -183,6 +183,19 @@ int sslrl_mlp_copy_params(sslrl_mlp *dst, const sslrl_mlp *src)
     return SSLRL_OK;
 }
 
+int sslrl__mlp_same(const sslrl_mlp *a, const sslrl_mlp *b)
+{
+    if (a == b)
+        return 1;
+    if (a->n_layers != b->n_layers || a->kernel != b->kernel || a->n_params != b->n_params ||
+        memcmp(a->sizes, b->sizes, sizeof a->sizes) != 0)
+        return 0;
+    const size_t nin = (size_t)a->sizes[0];
+    return memcmp(a->params, b->params, a->n_params * sizeof *a->params) == 0 &&
+           memcmp(a->offset, b->offset, nin * sizeof *a->offset) == 0 &&
+           memcmp(a->scale, b->scale, nin * sizeof *a->scale) == 0;
+}
+
 int sslrl_mlp_n_layers(const sslrl_mlp *m)
 {
     return m ? m->n_layers : 0;

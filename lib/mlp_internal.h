@@ -56,6 +56,10 @@ struct sslrl_mlp {
  * AVX2: lib/mlp_simd.c, samples across SIMD lanes, bit-identical to the
  * Eigen one on the shapes sslrl__mlp_simd_ok() accepts, for two samples or
  * more (sslrl_mlp_forward_batch() runs one sample as a pair). */
+/* 1 when a and b compute the same function the same way: the same
+ * shape, parameters, normalisation and batched kernel. */
+int sslrl__mlp_same(const sslrl_mlp *a, const sslrl_mlp *b);
+
 enum { SSLRL__MLP_KERNEL_EIGEN = 0, SSLRL__MLP_KERNEL_AVX2 = 1 };
 
 /* Whether every layer of m has a shape on which the SIMD forward sums as

@@ -8,7 +8,14 @@
 
 #include "sslrl/error.h"
 #include "error_internal.h"
+#include "mlp_internal.h"
 #include "world_internal.h"
+
+/* A decision's part as prepare() left it (sslrl_skill_decide_part). */
+typedef struct sslrl__skill_part {
+    sslrl_state s;
+    int index, of, a0, a1, rollouts;
+} sslrl__skill_part;
 
 struct sslrl_skill {
     sslrl_experiment e;
@@ -24,6 +31,8 @@ struct sslrl_skill {
     int idx[SSLRL_MAX_ACTIONS];      /* the live next states' actions */
     int net_of[SSLRL_MAX_ACTIONS];   /* the live index of each row of X */
     unsigned char unsafe[SSLRL_MAX_ACTIONS]; /* per live next state */
+    unsigned char level[SSLRL_MAX_ACTIONS];  /* per action: shield_levels() */
+    double v[SSLRL_MAX_ACTIONS];             /* per action: the net's value of its next state */
     int cand[SSLRL_MAX_ACTIONS];
     double cand_score[SSLRL_MAX_ACTIONS];
     double ball_xy[2 * SSLRL_MAX_SUBSTEPS];
@@ -45,7 +54,29 @@ struct sslrl_skill {
     double body_c, body_s;           /* SSL: the cosine and sine of the decision's
                                         heading, which the body keeps */
     sslrl_value_calibration calib;   /* n = 0: none */
+    sslrl__skill_part part;          /* what this handle last prepared, */
+    int part_ok;                     /* until a join took it */
 };
+
+/* Handles of one skill: the same experiment, world, discount and net. */
+static int siblings(const sslrl_skill *a, const sslrl_skill *b)
+{
+    return a == b || (memcmp(&a->e, &b->e, sizeof a->e) == 0 && memcmp(&a->p, &b->p, sizeof a->p) == 0 &&
+                      a->gamma == b->gamma && sslrl__mlp_same(a->m, b->m));
+}
+
+/* The same state, bit for bit, member by member (not the padding). */
+static int same_state(const sslrl_state *a, const sslrl_state *b)
+{
+    return memcmp(a->ball, b->ball, sizeof a->ball) == 0 && memcmp(a->robot, b->robot, sizeof a->robot) == 0 &&
+           memcmp(a->robot_vel, b->robot_vel, sizeof a->robot_vel) == 0 &&
+           memcmp(a->keeper, b->keeper, sizeof a->keeper) == 0 &&
+           memcmp(a->keeper_home, b->keeper_home, sizeof a->keeper_home) == 0 &&
+           memcmp(&a->time, &b->time, sizeof a->time) == 0 &&
+           memcmp(&a->touch_time, &b->touch_time, sizeof a->touch_time) == 0 &&
+           a->keeper_mode == b->keeper_mode && a->kicked == b->kicked && a->outcome == b->outcome &&
+           memcmp(a->ball_roll, b->ball_roll, sizeof a->ball_roll) == 0;
+}
 
 int sslrl_skill_create(const sslrl_experiment *e, const sslrl_world_params *p, const sslrl_mlp *m,
                        double gamma, sslrl_skill **out)
@@ -400,24 +431,25 @@ static int paper_kick(sslrl_skill *k, const sslrl_state *s, int n_moving)
     return 1;
 }
 
-/* The SSL robot's safety shield (known dynamics, like the kick checks):
- * marks the live next states from which the robot could not brake before
- * leaving the field or entering a defense area, after the action's held
- * steps or after its first step (the one really taken: so that braking
- * stays possible at the next decision), and then, while some safe one
- * does not, those that leave the ball at rest deep in the defense area
- * (sslrl__ball_lost_in_defense). The lookahead counts them as failures
- * while any live next state is safe. Returns the safe ones. */
-static int mark_unsafe(sslrl_skill *k, const sslrl_state *s, int n_live)
+/* The SSL robot's safety shield (known dynamics, like the kick checks),
+ * each live next state of actions a0..a1-1 on its own: level 1 when the
+ * robot could not brake before leaving the field or entering a defense
+ * area, after the action's held steps or after its first step (the one
+ * really taken: so that braking stays possible at the next decision);
+ * level 2 when it could, but the ball is left at rest deep in the defense
+ * area (sslrl__ball_lost_in_defense); else 0. What the lookahead makes of
+ * the levels depends on every action's (shield_of_all). */
+static void shield_levels(sslrl_skill *k, const sslrl_state *s, int a0, int a1)
 {
-    if (k->p.robot_model != SSLRL_ROBOT_SSL)
-        return n_live;
+    const int ssl = k->p.robot_model == SSLRL_ROBOT_SSL;
     const int n_step = sslrl_world_substeps(k->w);
-    int n_safe = 0, group = -1, first_bad = 0, last_bad = 0, have_last = 0;
+    int group = -1, first_bad = 0, last_bad = 0, have_last = 0;
     double last[4]; /* the robot place and velocity last_bad is for */
-    for (int i = 0; i < n_live; i++) {
-        const int a = k->idx[i];
+    for (int a = a0; a < a1; a++) {
         const sslrl_state *nx = &k->next[a];
+        k->level[a] = 0;
+        if (!ssl || nx->outcome != SSLRL_OUTCOME_NONE)
+            continue;
         const double here[4] = {nx->robot[0], nx->robot[1], nx->robot_vel[0], nx->robot_vel[1]};
         int bad;
         /* the nine turning rates of one translation mostly share them */
@@ -430,7 +462,7 @@ static int mark_unsafe(sslrl_skill *k, const sslrl_state *s, int n_live)
         }
         if (!bad && k->e.hold > 1) {
             /* the first step's translation is the same for the nine turning
-             * rates of one translation (live indices ascend) */
+             * rates of one translation (actions ascend) */
             const int g = a / SSLRL_N_OMEGAS;
             if (g != group) {
                 group = g;
@@ -444,22 +476,41 @@ static int mark_unsafe(sslrl_skill *k, const sslrl_state *s, int n_live)
             }
             bad = first_bad;
         }
-        k->unsafe[i] = (unsigned char)bad;
-        n_safe += !bad;
+        k->level[a] = bad ? 1 : !nx->kicked && sslrl__ball_lost_in_defense(&k->p, nx->ball) ? 2 : 0;
     }
-    /* Then, among the safe ones, those that leave the ball where the robot
-     * cannot reach it (in the defense area), while some other one does not. */
-    int n_keep = 0;
+}
+
+/* The shield over all n_live live next states (k->idx) from their levels:
+ * unsafe[i] for those the lookahead counts as failures, which it does
+ * while any live next state is safe: those of level 1, and those of level
+ * 2 while some live one has level 0. Returns the safe ones. */
+static int shield_of_all(sslrl_skill *k, int n_live)
+{
+    int n_safe = 0, n_keep = 0;
     for (int i = 0; i < n_live; i++) {
-        const sslrl_state *nx = &k->next[k->idx[i]];
-        if (!k->unsafe[i] && !nx->kicked && sslrl__ball_lost_in_defense(&k->p, nx->ball))
-            k->unsafe[i] = 2;
-        n_keep += !k->unsafe[i];
+        const int l = k->level[k->idx[i]];
+        n_safe += l != 1;
+        n_keep += l == 0;
     }
-    for (int i = 0; i < n_live; i++)
-        if (k->unsafe[i] == 2)
-            k->unsafe[i] = n_keep > 0;
+    for (int i = 0; i < n_live; i++) {
+        const int l = k->level[k->idx[i]];
+        k->unsafe[i] = (unsigned char)(l == 1 || (l == 2 && n_keep > 0));
+    }
     return n_keep > 0 ? n_keep : n_safe;
+}
+
+/* Values of the live next states of actions act[0..n) by one batched
+ * forward into k->v. Returns an SSLRL code. */
+static int net_values(sslrl_skill *k, const int *act, int n)
+{
+    const int nf = k->e.n_features;
+    for (int j = 0; j < n; j++)
+        sslrl__experiment_features(&k->e, &k->p, &k->next[act[j]], &k->fc, &k->X[j * nf]);
+    if (n > 0 && sslrl_mlp_forward_batch(k->m, k->X, n, k->y) != SSLRL_OK)
+        return SSLRL_EINVAL;
+    for (int j = 0; j < n; j++)
+        k->v[act[j]] = k->y[j];
+    return SSLRL_OK;
 }
 
 /* The calibration's reading of d->value at s (-1 each without one). */
@@ -475,14 +526,31 @@ static void describe_value(const sslrl_skill *k, const sslrl_state *s, sslrl_dec
     d->time_to_end = v.steps * k->p.decision_step;
 }
 
-int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out)
+/* The translation batches (SSLRL__MAX_PATHS translations each) of part
+ * `part` of n: its moving actions are [*a0, *a1); the last part also has
+ * the kick actions. */
+static void part_range(const sslrl_skill *k, int part, int n, int *a0, int *a1)
 {
-    if (!k || !s || !out || s->outcome != SSLRL_OUTCOME_NONE ||
-        sslrl_world_set_state(k->w, s) != SSLRL_OK)
+    const int n_moving = k->e.n_actions - SSLRL_N_OMEGAS, batch = SSLRL__MAX_PATHS * SSLRL_N_OMEGAS;
+    const int nb = (n_moving + batch - 1) / batch;
+    const int b0 = (int)((long)nb * part / n), b1 = (int)((long)nb * (part + 1) / n);
+    *a0 = b0 * batch;
+    *a1 = b1 * batch < n_moving ? b1 * batch : n_moving;
+}
+
+/* Steps 0-3 of a decision for the actions of part `part` of n (one part:
+ * all of them), and the net's values of those of their live next states
+ * the shield leaves alone on their own (level 0). */
+static int prepare(sslrl_skill *k, const sslrl_state *s, int part, int n)
+{
+    if (!k || !s || n < 1 || n > SSLRL_SKILL_MAX_PARTS || part < 0 || part >= n ||
+        s->outcome != SSLRL_OUTCOME_NONE || sslrl_world_set_state(k->w, s) != SSLRL_OK)
         return SSLRL_EINVAL;
     const sslrl_experiment *e = &k->e;
     const int n_act = e->n_actions, n_moving = n_act - SSLRL_N_OMEGAS;
-    int rollouts = 0, n_run;
+    int rollouts = 0, n_run, a0, a1;
+    part_range(k, part, n, &a0, &a1);
+    k->part_ok = 0;
 
     /* 0. The SSL robot's turning at each rate over a whole step. */
     k->turn_n = -1;
@@ -500,34 +568,83 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
     const sslrl_command still = {0, 0, 0, 0};
     sslrl__world_step_ghost_states(k->w, &still, k->ball_xy, k->ghost_at, &n_run);
     sslrl_world_get_state(k->w, &ghost);
-    rollouts++;
+    rollouts += part == 0; /* every part runs it; the decision counts it once */
 
     /* 2. The kick, when it reaches the ball: followed once for all nine
      * kick actions with a round body, once each with a flat front. */
-    const int kicks = !s->kicked && sslrl_world_ball_at_kicker(&k->p, s->robot, s->ball);
-    if (kicks) {
-        if (k->p.robot_model == SSLRL_ROBOT_SSL) {
-            rollouts += ssl_kicks(k, s, n_moving);
+    if (part == n - 1) {
+        if (!s->kicked && sslrl_world_ball_at_kicker(&k->p, s->robot, s->ball)) {
+            if (k->p.robot_model == SSLRL_ROBOT_SSL) {
+                rollouts += ssl_kicks(k, s, n_moving);
+            } else {
+                rollouts += paper_kick(k, s, n_moving);
+            }
         } else {
-            rollouts += paper_kick(k, s, n_moving);
+            paths(k, s, n_moving, 1);
+            rollouts += translation(k, s, n_moving, 0, &ghost, n_run); /* turning in place */
         }
-    } else {
-        paths(k, s, n_moving, 1);
-        rollouts += translation(k, s, n_moving, 0, &ghost, n_run); /* turning in place */
     }
 
     /* 3. Every translation: shares the ghost unless it may touch the ball;
      * their paths computed SSLRL__MAX_PATHS at a time. */
     const int batch = SSLRL__MAX_PATHS * SSLRL_N_OMEGAS;
-    for (int first = 0; first < n_moving; first += batch) {
-        const int count = (n_moving - first < batch ? n_moving - first : batch) / SSLRL_N_OMEGAS;
+    for (int first = a0; first < a1; first += batch) {
+        const int count = (a1 - first < batch ? a1 - first : batch) / SSLRL_N_OMEGAS;
         paths(k, s, first, count);
         for (int t = 0; t < count; t++)
             rollouts += translation(k, s, first + t * SSLRL_N_OMEGAS, t, &ghost, n_run);
     }
 
+    /* The shield's levels, and the net's values where they are needed
+     * whatever the other actions' levels. */
+    int n_net = 0;
+    for (int r = 0; r < 2; r++) {
+        const int from = r ? n_moving : a0, to = r ? (part == n - 1 ? n_act : n_moving) : a1;
+        shield_levels(k, s, from, to);
+        for (int a = from; a < to; a++)
+            if (k->next[a].outcome == SSLRL_OUTCOME_NONE && k->level[a] == 0)
+                k->net_of[n_net++] = a;
+    }
+    int rc = net_values(k, k->net_of, n_net);
+    k->part = (sslrl__skill_part){*s, part, n, a0, a1, rollouts};
+    k->part_ok = rc == SSLRL_OK;
+    return rc;
+}
+
+/* Steps 4-7 of the decision prepared in parts[0..n) (part i of n on the
+ * same state s by parts[i], of the same file as k; k itself may be one). */
+static int finish(sslrl_skill *k, const sslrl_state *s, sslrl_skill *const *parts, int n,
+                  sslrl_decision *out)
+{
+    if (!k || !s || !out || !parts || n < 1 || n > SSLRL_SKILL_MAX_PARTS)
+        return SSLRL_EINVAL;
+    const sslrl_experiment *e = &k->e;
+    const int n_act = e->n_actions, n_moving = n_act - SSLRL_N_OMEGAS;
+    int rollouts = 0;
+    for (int i = 0; i < n; i++) {
+        const sslrl_skill *h = parts[i];
+        if (!h || !h->part_ok || h->part.index != i || h->part.of != n ||
+            !same_state(&h->part.s, s) || !siblings(k, h))
+            return SSLRL_EINVAL;
+        rollouts += h->part.rollouts;
+        if (h == k)
+            continue;
+        const int a0 = h->part.a0, a1 = h->part.a1;
+        memcpy(&k->next[a0], &h->next[a0], (size_t)(a1 - a0) * sizeof k->next[0]);
+        memcpy(&k->level[a0], &h->level[a0], (size_t)(a1 - a0) * sizeof k->level[0]);
+        memcpy(&k->v[a0], &h->v[a0], (size_t)(a1 - a0) * sizeof k->v[0]);
+        if (i == n - 1) {
+            memcpy(&k->next[n_moving], &h->next[n_moving], SSLRL_N_OMEGAS * sizeof k->next[0]);
+            memcpy(&k->level[n_moving], &h->level[n_moving], SSLRL_N_OMEGAS * sizeof k->level[0]);
+            memcpy(&k->v[n_moving], &h->v[n_moving], SSLRL_N_OMEGAS * sizeof k->v[0]);
+        }
+    }
+    for (int i = 0; i < n; i++)
+        parts[i]->part_ok = 0; /* each part joins one decision */
+
     /* 4. Costs: terminal next states by their outcome, states the shield
-     * rules out as failures, the others by one batched forward. */
+     * rules out as failures, the others by the net (whose values the parts
+     * have, but for those the shield leaves alone only now). */
     int n_live = 0;
     for (int a = 0; a < n_act; a++) {
         if (k->next[a].outcome != SSLRL_OUTCOME_NONE)
@@ -535,21 +652,19 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
         else
             k->idx[n_live++] = a;
     }
-    const int n_safe = mark_unsafe(k, s, n_live);
-    const int nf = e->n_features;
-    int n_net = 0;
+    const int n_safe = shield_of_all(k, n_live);
+    int n_late = 0;
     for (int i = 0; i < n_live; i++)
-        if (n_safe == 0 || !k->unsafe[i]) {
-            sslrl__experiment_features(e, &k->p, &k->next[k->idx[i]], &k->fc, &k->X[n_net * nf]);
-            k->net_of[n_net++] = i;
-        }
-    if (n_net > 0 && sslrl_mlp_forward_batch(k->m, k->X, n_net, k->y) != SSLRL_OK)
+        if ((n_safe == 0 || !k->unsafe[i]) && k->level[k->idx[i]] != 0)
+            k->net_of[n_late++] = k->idx[i];
+    if (net_values(k, k->net_of, n_late) != SSLRL_OK)
         return SSLRL_EINVAL;
     const double step_cost = e->hold * sslrl_experiment_cost(SSLRL_OUTCOME_NONE);
-    for (int i = 0; i < n_live; i++)
-        k->q[k->idx[i]] = sslrl_experiment_cost(SSLRL_OUTCOME_ROBOT_OUT); /* unsafe, unless: */
-    for (int j = 0; j < n_net; j++)
-        k->q[k->idx[k->net_of[j]]] = step_cost + k->gamma * k->y[j];
+    for (int i = 0; i < n_live; i++) {
+        const int a = k->idx[i];
+        k->q[a] = n_safe == 0 || !k->unsafe[i] ? step_cost + k->gamma * k->v[a]
+                                               : sslrl_experiment_cost(SSLRL_OUTCOME_ROBOT_OUT);
+    }
 
     /* 5. Next states from which a kick would score are worth 0 after them. */
     rollouts += kick_checks(k, s, n_live, n_safe > 0 && n_safe < n_live);
@@ -575,9 +690,29 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
     out->command = k->cmd[best];
     /* a kick action kicks only from the ball at the kicker (the step's
      * rule, step 2); otherwise it only turns, and the command says so */
-    out->command.kick = best >= n_moving && kicks;
+    out->command.kick = best >= n_moving && !s->kicked &&
+                        sslrl_world_ball_at_kicker(&k->p, s->robot, s->ball);
     out->n_rollouts = rollouts;
     return SSLRL_OK;
+}
+
+int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out)
+{
+    if (!out)
+        return SSLRL_EINVAL;
+    int rc = prepare(k, s, 0, 1);
+    return rc == SSLRL_OK ? finish(k, s, &k, 1, out) : rc;
+}
+
+int sslrl_skill_decide_part(sslrl_skill *k, const sslrl_state *s, int part, int n_parts)
+{
+    return prepare(k, s, part, n_parts);
+}
+
+int sslrl_skill_decide_join(sslrl_skill *k, const sslrl_state *s, sslrl_skill *const *parts,
+                            int n_parts, sslrl_decision *out)
+{
+    return finish(k, s, parts, n_parts, out);
 }
 
 int sslrl_skill_rollout(sslrl_skill *k, const sslrl_state *s, int a, sslrl_state *next)

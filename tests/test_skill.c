@@ -1,5 +1,6 @@
 /* The lookahead: its fast path against full per-action rollouts, its
- * argmin, its error paths and its use from two threads. */
+ * argmin, its error paths, its use from two threads and one decision
+ * split over several. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -600,6 +601,173 @@ static void test_errors(void **st)
     sslrl_skill_destroy(k);
 }
 
+/* States for the split decision: the random ones, and robots racing at a
+ * touch line (the shield rules some or all next states out) or pushing a
+ * ball at a defense area (the ball lost there). */
+static sslrl_state split_state(const sslrl_experiment *e, sslrl_rng *r, int i)
+{
+    sslrl_state s = random_state(e, r, i % 5);
+    if (P.robot_model != SSLRL_ROBOT_SSL || i % 3 == 0)
+        return s;
+    const double v = sslrl_rng_range(r, 1.0, 2.0);
+    if (i % 3 == 1) { /* at the line: room to brake from v, less some */
+        const double room = i % 2 ? v * v / (2 * P.robot_accel) + sslrl_rng_range(r, -0.15, 0.05)
+                                  : sslrl_rng_range(r, 0.0, 0.1);
+        s.robot[1] = P.field.width / 2 - (room > 0.01 ? room : 0.01);
+        s.robot_vel[0] = 0;
+        s.robot_vel[1] = v;
+    } else { /* carrying the ball at the defense area */
+        const double edge = P.field.length / 2 - P.field.defense_depth;
+        s.ball[0] = edge - sslrl_rng_range(r, 0.05, 0.4);
+        s.ball[1] = sslrl_rng_range(r, -0.3, 0.3);
+        s.robot[0] = s.ball[0] - sslrl_world_front_distance(&P) - 0.002;
+        s.robot[1] = s.ball[1];
+        s.robot[2] = 0;
+        s.robot_vel[0] = v;
+        s.robot_vel[1] = s.robot_vel[2] = 0;
+        s.ball[2] = s.ball_roll[0] = v;
+        s.ball[3] = s.ball_roll[1] = 0;
+    }
+    return s;
+}
+
+struct part_job {
+    sslrl_skill *k;
+    const sslrl_state *s;
+    int part, n, rc;
+};
+
+static void *part_main(void *arg)
+{
+    struct part_job *j = arg;
+    j->rc = sslrl_skill_decide_part(j->k, j->s, j->part, j->n);
+    sslrl_world_thread_cleanup();
+    return NULL;
+}
+
+/* A decision split into 2, 3 or 8 parts on handles of one skill (the
+ * joining handle one of them or not, the parts on threads of their own or
+ * one after another) is sslrl_skill_decide()'s, bit for bit: the action,
+ * value and rollout count, every q and every next state. */
+static void check_parts(int id, int n_states)
+{
+    sslrl_skill *ref = make_skill(id, 11), *h[SSLRL_SKILL_MAX_PARTS];
+    for (int i = 0; i < SSLRL_SKILL_MAX_PARTS; i++)
+        h[i] = make_skill(id, 11);
+    const sslrl_experiment *e = sslrl_skill_experiment(ref);
+    const int n_act = e->n_actions;
+    sslrl_rng r;
+    sslrl_rng_seed(&r, 500 + id);
+    int shielded = 0, all_out = 0;
+    for (int i = 0; i < n_states; i++) {
+        const sslrl_state s = split_state(e, &r, i);
+        sslrl_decision d0, d1;
+        assert_int_equal(sslrl_skill_decide(ref, &s, &d0), SSLRL_OK);
+        int live = 0, stuck = 0; /* stuck: could not brake on the field (the shield's level 1) */
+        for (int a = 0; a < n_act; a++) {
+            const sslrl_state *nx = &sslrl_skill_next_states(ref)[a];
+            live += nx->outcome == SSLRL_OUTCOME_NONE;
+            stuck += nx->outcome == SSLRL_OUTCOME_NONE &&
+                     sslrl__robot_cannot_stay(&P, nx->robot, nx->robot_vel);
+        }
+        shielded += n_ruled_out(ref) > 0;
+        all_out += live > 0 && stuck == live; /* then the net values them all */
+        const int n = i % 3 == 0 ? 2 : i % 3 == 1 ? 3 : SSLRL_SKILL_MAX_PARTS;
+        sslrl_skill *joiner = i % 2 ? h[0] : ref;
+        if (i % 4 == 0) {
+            pthread_t th[SSLRL_SKILL_MAX_PARTS];
+            struct part_job jobs[SSLRL_SKILL_MAX_PARTS];
+            for (int p = 0; p < n; p++) {
+                jobs[p] = (struct part_job){h[p], &s, p, n, -1};
+                assert_int_equal(pthread_create(&th[p], NULL, part_main, &jobs[p]), 0);
+            }
+            for (int p = 0; p < n; p++) {
+                pthread_join(th[p], NULL);
+                assert_int_equal(jobs[p].rc, SSLRL_OK);
+            }
+        } else {
+            for (int p = n - 1; p >= 0; p--)
+                assert_int_equal(sslrl_skill_decide_part(h[p], &s, p, n), SSLRL_OK);
+        }
+        assert_int_equal(sslrl_skill_decide_join(joiner, &s, h, n, &d1), SSLRL_OK);
+        assert_int_equal(d1.action, d0.action);
+        assert_memory_equal(&d1.value, &d0.value, sizeof d0.value);
+        assert_memory_equal(&d1.command, &d0.command, sizeof d0.command);
+        assert_int_equal(d1.n_rollouts, d0.n_rollouts);
+        sslrl_decision again;
+        assert_int_equal(sslrl_skill_decide(ref, &s, &again), SSLRL_OK);
+        assert_memory_equal(sslrl_skill_q(joiner), sslrl_skill_q(ref), sizeof(double) * n_act);
+        for (int a = 0; a < n_act; a++)
+            assert_memory_equal(&sslrl_skill_next_states(joiner)[a], &sslrl_skill_next_states(ref)[a],
+                                sizeof(sslrl_state));
+    }
+    print_message("exp %d: %d of %d states with next states ruled out, %d with every one stuck\n", id, shielded,
+                  n_states, all_out);
+    if (P.robot_model == SSLRL_ROBOT_SSL)
+        assert_true(shielded > 0 && all_out > 0);
+    for (int i = 0; i < SSLRL_SKILL_MAX_PARTS; i++)
+        sslrl_skill_destroy(h[i]);
+    sslrl_skill_destroy(ref);
+}
+
+static void test_parts_paper(void **st)
+{
+    (void)st;
+    check_parts(1, 12);
+    check_parts(5, 12);
+}
+
+static void test_parts_ssl(void **st)
+{
+    (void)st;
+    sslrl_world_params_init(&P, SSLRL_FIELD_DIV_B, SSLRL_ROBOT_SSL);
+    check_parts(2, 24);
+    check_parts(4, 24);
+}
+
+/* A join refuses what it cannot join: a part missing, prepared on another
+ * state or as another part, of another skill, or joined already. */
+static void test_parts_errors(void **st)
+{
+    (void)st;
+    sslrl_skill *a = make_skill(3, 2), *b = make_skill(3, 2), *other = make_skill(3, 9);
+    sslrl_skill *parts[2] = {a, b};
+    sslrl_state s, t;
+    sslrl_decision d;
+    sslrl_experiment_start(sslrl_skill_experiment(a), &P, 3, &s);
+    t = s;
+    t.ball[0] += 0.01;
+    assert_int_equal(sslrl_skill_decide_part(a, &s, 2, 2), SSLRL_EINVAL);
+    assert_int_equal(sslrl_skill_decide_part(a, &s, 0, 0), SSLRL_EINVAL);
+    assert_int_equal(sslrl_skill_decide_part(a, &s, 0, SSLRL_SKILL_MAX_PARTS + 1), SSLRL_EINVAL);
+    assert_int_equal(sslrl_skill_decide_part(NULL, &s, 0, 1), SSLRL_EINVAL);
+    assert_int_equal(sslrl_skill_decide_part(a, NULL, 0, 1), SSLRL_EINVAL);
+    assert_int_equal(sslrl_skill_decide_part(a, &s, 0, 2), SSLRL_OK);
+    assert_int_equal(sslrl_skill_decide_join(a, &s, parts, 2, &d), SSLRL_EINVAL); /* b: nothing */
+    assert_int_equal(sslrl_skill_decide_part(b, &t, 1, 2), SSLRL_OK);
+    assert_int_equal(sslrl_skill_decide_join(a, &s, parts, 2, &d), SSLRL_EINVAL); /* b: state t */
+    assert_int_equal(sslrl_skill_decide_part(b, &s, 0, 2), SSLRL_OK);
+    assert_int_equal(sslrl_skill_decide_join(a, &s, parts, 2, &d), SSLRL_EINVAL); /* b: part 0 */
+    assert_int_equal(sslrl_skill_decide_part(b, &s, 1, 3), SSLRL_OK);
+    assert_int_equal(sslrl_skill_decide_join(a, &s, parts, 2, &d), SSLRL_EINVAL); /* b: of 3 */
+    parts[1] = other;
+    assert_int_equal(sslrl_skill_decide_part(other, &s, 1, 2), SSLRL_OK);
+    assert_int_equal(sslrl_skill_decide_join(a, &s, parts, 2, &d), SSLRL_EINVAL); /* another net */
+    parts[1] = b;
+    assert_int_equal(sslrl_skill_decide_part(b, &s, 1, 2), SSLRL_OK);
+    assert_int_equal(sslrl_skill_decide_join(a, &s, parts, 2, NULL), SSLRL_EINVAL);
+    assert_int_equal(sslrl_skill_decide_join(a, &s, NULL, 2, &d), SSLRL_EINVAL);
+    assert_int_equal(sslrl_skill_decide_join(a, &s, parts, 3, &d), SSLRL_EINVAL);
+    assert_int_equal(sslrl_skill_decide_join(a, &s, parts, 2, &d), SSLRL_OK);
+    assert_int_equal(sslrl_skill_decide_join(a, &s, parts, 2, &d), SSLRL_EINVAL); /* joined */
+    sslrl_decision whole;
+    assert_int_equal(sslrl_skill_decide(b, &s, &whole), SSLRL_OK);
+    assert_int_equal(whole.action, d.action);
+    sslrl_skill_destroy(a);
+    sslrl_skill_destroy(b);
+    sslrl_skill_destroy(other);
+}
+
 struct job {
     int id;
     int actions[60];
@@ -669,6 +837,9 @@ int main(void)
         cmocka_unit_test(test_calibration_reads_the_value),
         cmocka_unit_test(test_errors),
         cmocka_unit_test(test_two_threads),
+        cmocka_unit_test(test_parts_paper),
+        cmocka_unit_test_teardown(test_parts_ssl, back_to_paper),
+        cmocka_unit_test(test_parts_errors),
     };
     return cmocka_run_group_tests(tests, setup, NULL);
 }

@@ -142,6 +142,29 @@ const sslrl_experiment *sslrl_skill_experiment(const sslrl_skill *k);
  * terminal or non-finite state). Never allocates. */
 int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out);
 
+/* One decision over several threads, for a caller with idle threads
+ * (sslrl-server). Part i of n (1 <= n <= SSLRL_SKILL_MAX_PARTS) of the
+ * decision from s, on its own handle of the same skill (the same file: the
+ * same experiment, world, gamma and net), one thread each:
+ *
+ *     sslrl_skill_decide_part(parts[i], s, i, n);      for i = 0 .. n-1
+ *     sslrl_skill_decide_join(k, s, parts, n, out);    once all have returned
+ *
+ * gives the decision, the per-action arrays of k and the rollout count of
+ * sslrl_skill_decide(k, s, out), bit for bit (every part also runs the
+ * ball's own rollout, which the count has once). A part takes a share of the
+ * translations (and the last part the kick actions) with their rollouts
+ * and net values; the join takes the shield, the kick checks and the
+ * choice. k may be one of the parts. A part is joined once; the join
+ * reads the parts' handles, which must not decide meanwhile. Both return
+ * SSLRL_OK or SSLRL_EINVAL (NULL, a part index outside 0..n-1, a terminal
+ * or non-finite state; for the join, a part not prepared on s as part i
+ * of n, already joined, or of another skill). Neither allocates. */
+#define SSLRL_SKILL_MAX_PARTS 8
+int sslrl_skill_decide_part(sslrl_skill *k, const sslrl_state *s, int part, int n_parts);
+int sslrl_skill_decide_join(sslrl_skill *k, const sslrl_state *s, sslrl_skill *const *parts,
+                            int n_parts, sslrl_decision *out);
+
 /* Per-action results of the last decision (n_actions entries each), owned
  * by the handle and valid until the next call. */
 const sslrl_state *sslrl_skill_next_states(const sslrl_skill *k);
