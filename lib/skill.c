@@ -14,7 +14,7 @@
 /* A decision's part as prepare() left it (sslrl_skill_decide_part). */
 typedef struct sslrl__skill_part {
     sslrl_state s;
-    int index, of, a0, a1, rollouts;
+    int index, of, rollouts;
 } sslrl__skill_part;
 
 struct sslrl_skill {
@@ -526,16 +526,33 @@ static void describe_value(const sslrl_skill *k, const sslrl_state *s, sslrl_dec
     d->time_to_end = v.steps * k->p.decision_step;
 }
 
-/* The translation batches (SSLRL__MAX_PATHS translations each) of part
- * `part` of n: its moving actions are [*a0, *a1); the last part also has
- * the kick actions. */
-static void part_range(const sslrl_skill *k, int part, int n, int *a0, int *a1)
+/* The translation batches (SSLRL__MAX_PATHS translations each): part p of
+ * n takes every n-th from the p-th (the translations towards the ball,
+ * which run rollouts, lie side by side), and the last part the kick
+ * actions. Batch b is the moving actions [b * batch, *end). */
+enum { BATCH = SSLRL__MAX_PATHS * SSLRL_N_OMEGAS };
+
+static int n_batches(const sslrl_skill *k)
 {
-    const int n_moving = k->e.n_actions - SSLRL_N_OMEGAS, batch = SSLRL__MAX_PATHS * SSLRL_N_OMEGAS;
-    const int nb = (n_moving + batch - 1) / batch;
-    const int b0 = (int)((long)nb * part / n), b1 = (int)((long)nb * (part + 1) / n);
-    *a0 = b0 * batch;
-    *a1 = b1 * batch < n_moving ? b1 * batch : n_moving;
+    return (k->e.n_actions - SSLRL_N_OMEGAS + BATCH - 1) / BATCH;
+}
+
+static int batch_end(const sslrl_skill *k, int b)
+{
+    const int n_moving = k->e.n_actions - SSLRL_N_OMEGAS;
+    return (b + 1) * BATCH < n_moving ? (b + 1) * BATCH : n_moving;
+}
+
+/* The shield's levels of actions a0..a1-1; those of their live next
+ * states that it leaves alone on their own (level 0) appended to net_of
+ * after its first n. Returns the new count. */
+static int level_zero(sslrl_skill *k, const sslrl_state *s, int a0, int a1, int n)
+{
+    shield_levels(k, s, a0, a1);
+    for (int a = a0; a < a1; a++)
+        if (k->next[a].outcome == SSLRL_OUTCOME_NONE && k->level[a] == 0)
+            k->net_of[n++] = a;
+    return n;
 }
 
 /* Steps 0-3 of a decision for the actions of part `part` of n (one part:
@@ -548,8 +565,7 @@ static int prepare(sslrl_skill *k, const sslrl_state *s, int part, int n)
         return SSLRL_EINVAL;
     const sslrl_experiment *e = &k->e;
     const int n_act = e->n_actions, n_moving = n_act - SSLRL_N_OMEGAS;
-    int rollouts = 0, n_run, a0, a1;
-    part_range(k, part, n, &a0, &a1);
+    int rollouts = 0, n_run;
     k->part_ok = 0;
 
     /* 0. The SSL robot's turning at each rate over a whole step. */
@@ -587,9 +603,9 @@ static int prepare(sslrl_skill *k, const sslrl_state *s, int part, int n)
 
     /* 3. Every translation: shares the ghost unless it may touch the ball;
      * their paths computed SSLRL__MAX_PATHS at a time. */
-    const int batch = SSLRL__MAX_PATHS * SSLRL_N_OMEGAS;
-    for (int first = a0; first < a1; first += batch) {
-        const int count = (a1 - first < batch ? a1 - first : batch) / SSLRL_N_OMEGAS;
+    const int nb = n_batches(k);
+    for (int b = part; b < nb; b += n) {
+        const int first = b * BATCH, count = (batch_end(k, b) - first) / SSLRL_N_OMEGAS;
         paths(k, s, first, count);
         for (int t = 0; t < count; t++)
             rollouts += translation(k, s, first + t * SSLRL_N_OMEGAS, t, &ghost, n_run);
@@ -598,20 +614,26 @@ static int prepare(sslrl_skill *k, const sslrl_state *s, int part, int n)
     /* The shield's levels, and the net's values where they are needed
      * whatever the other actions' levels. */
     int n_net = 0;
-    for (int r = 0; r < 2; r++) {
-        const int from = r ? n_moving : a0, to = r ? (part == n - 1 ? n_act : n_moving) : a1;
-        shield_levels(k, s, from, to);
-        for (int a = from; a < to; a++)
-            if (k->next[a].outcome == SSLRL_OUTCOME_NONE && k->level[a] == 0)
-                k->net_of[n_net++] = a;
-    }
+    for (int b = part; b < nb; b += n)
+        n_net = level_zero(k, s, b * BATCH, batch_end(k, b), n_net);
+    if (part == n - 1)
+        n_net = level_zero(k, s, n_moving, n_act, n_net);
     int rc = net_values(k, k->net_of, n_net);
-    k->part = (sslrl__skill_part){*s, part, n, a0, a1, rollouts};
+    k->part = (sslrl__skill_part){*s, part, n, rollouts};
     k->part_ok = rc == SSLRL_OK;
     return rc;
 }
 
-/* Steps 4-7 of the decision prepared in parts[0..n) (part i of n on the
+/* Actions a0..a1-1 of part h into k. */
+static void take(sslrl_skill *k, const sslrl_skill *h, int a0, int a1)
+{
+    const size_t n = (size_t)(a1 - a0);
+    memcpy(&k->next[a0], &h->next[a0], n * sizeof k->next[0]);
+    memcpy(&k->level[a0], &h->level[a0], n * sizeof k->level[0]);
+    memcpy(&k->v[a0], &h->v[a0], n * sizeof k->v[0]);
+}
+
+/* Steps 4-6 of the decision prepared in parts[0..n) (part i of n on the
  * same state s by parts[i], of the same file as k; k itself may be one). */
 static int finish(sslrl_skill *k, const sslrl_state *s, sslrl_skill *const *parts, int n,
                   sslrl_decision *out)
@@ -621,6 +643,7 @@ static int finish(sslrl_skill *k, const sslrl_state *s, sslrl_skill *const *part
     const sslrl_experiment *e = &k->e;
     const int n_act = e->n_actions, n_moving = n_act - SSLRL_N_OMEGAS;
     int rollouts = 0;
+    const int nb = n_batches(k);
     for (int i = 0; i < n; i++) {
         const sslrl_skill *h = parts[i];
         if (!h || !h->part_ok || h->part.index != i || h->part.of != n ||
@@ -629,15 +652,10 @@ static int finish(sslrl_skill *k, const sslrl_state *s, sslrl_skill *const *part
         rollouts += h->part.rollouts;
         if (h == k)
             continue;
-        const int a0 = h->part.a0, a1 = h->part.a1;
-        memcpy(&k->next[a0], &h->next[a0], (size_t)(a1 - a0) * sizeof k->next[0]);
-        memcpy(&k->level[a0], &h->level[a0], (size_t)(a1 - a0) * sizeof k->level[0]);
-        memcpy(&k->v[a0], &h->v[a0], (size_t)(a1 - a0) * sizeof k->v[0]);
-        if (i == n - 1) {
-            memcpy(&k->next[n_moving], &h->next[n_moving], SSLRL_N_OMEGAS * sizeof k->next[0]);
-            memcpy(&k->level[n_moving], &h->level[n_moving], SSLRL_N_OMEGAS * sizeof k->level[0]);
-            memcpy(&k->v[n_moving], &h->v[n_moving], SSLRL_N_OMEGAS * sizeof k->v[0]);
-        }
+        for (int b = i; b < nb; b += n)
+            take(k, h, b * BATCH, batch_end(k, b));
+        if (i == n - 1)
+            take(k, h, n_moving, n_act);
     }
     for (int i = 0; i < n; i++)
         parts[i]->part_ok = 0; /* each part joins one decision */

@@ -1,7 +1,9 @@
 /* sslrl-bench: decision latency of the lookahead per experiment and per
- * regime (ball out of reach, near, touching), on one thread. */
+ * regime (ball out of reach, near, touching), on one thread or split over
+ * several (--parts). */
 #include <getopt.h>
 #include <math.h>
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -53,6 +55,108 @@ static sslrl_state place(const sslrl_experiment *e, const sslrl_world_params *p,
     }
 }
 
+/* One skill's handles, one per part, and the threads of parts 1..n-1,
+ * which wait at `go` for a state and meet at `done` when their part is
+ * prepared (--parts). */
+typedef struct crew {
+    int n;
+    sslrl_skill *h[SSLRL_SKILL_MAX_PARTS];
+    pthread_t th[SSLRL_SKILL_MAX_PARTS];
+    pthread_barrier_t go, done;
+    const sslrl_state *s; /* NULL: stop */
+} crew;
+
+typedef struct {
+    crew *c;
+    int part;
+} crew_seat;
+
+static void *crew_main(void *arg)
+{
+    crew_seat *seat = arg;
+    crew *c = seat->c;
+    for (;;) {
+        pthread_barrier_wait(&c->go);
+        if (!c->s)
+            break;
+        sslrl_skill_decide_part(c->h[seat->part], c->s, seat->part, c->n);
+        pthread_barrier_wait(&c->done);
+    }
+    sslrl_world_thread_cleanup();
+    return NULL;
+}
+
+/* The decision from s: one handle's, or split over the crew. */
+static int crew_decide(crew *c, const sslrl_state *s, sslrl_decision *d)
+{
+    if (c->n == 1)
+        return sslrl_skill_decide(c->h[0], s, d);
+    c->s = s;
+    pthread_barrier_wait(&c->go);
+    int rc = sslrl_skill_decide_part(c->h[0], s, 0, c->n);
+    pthread_barrier_wait(&c->done);
+    return rc == SSLRL_OK ? sslrl_skill_decide_join(c->h[0], s, c->h, c->n, d) : rc;
+}
+
+/* A skill for experiment id: the file DIR/expN.sslrlw (its world and
+ * gamma), or an untrained net of the shipped shape. */
+static int make_skill(const char *wdir, int id, const sslrl_world_params *p, sslrl_skill **k)
+{
+    if (wdir) {
+        char path[4096], err[512];
+        snprintf(path, sizeof path, "%s/exp%d.sslrlw", wdir, id);
+        int rc = sslrl_skill_load(path, id, k, NULL, err, sizeof err);
+        if (rc != SSLRL_OK)
+            fprintf(stderr, "sslrl-bench: %s\n", err);
+        return rc;
+    }
+    sslrl_experiment e;
+    sslrl_experiment_for_world(id, p, &e);
+    sslrl_mlp *net = NULL;
+    int sizes[4] = {e.n_features, 32, 32, 1};
+    int rc = sslrl_mlp_create(4, sizes, 1, 1, &net);
+    if (rc == SSLRL_OK)
+        rc = sslrl_skill_create(&e, p, net, 0.98, k);
+    sslrl_mlp_destroy(net);
+    if (rc != SSLRL_OK)
+        fprintf(stderr, "sslrl-bench: %s\n", sslrl_strerror(rc));
+    return rc;
+}
+
+static int crew_start(crew *c, crew_seat *seats, const char *wdir, int id, const sslrl_world_params *p, int n)
+{
+    c->n = n;
+    for (int i = 0; i < n; i++)
+        if (make_skill(wdir, id, p, &c->h[i]) != SSLRL_OK)
+            return -1;
+    if (n == 1)
+        return 0;
+    pthread_barrier_init(&c->go, NULL, (unsigned)n);
+    pthread_barrier_init(&c->done, NULL, (unsigned)n);
+    for (int i = 1; i < n; i++) {
+        seats[i] = (crew_seat){c, i};
+        if (pthread_create(&c->th[i], NULL, crew_main, &seats[i]) != 0) {
+            fprintf(stderr, "sslrl-bench: cannot start a thread\n");
+            return -1;
+        }
+    }
+    return 0;
+}
+
+static void crew_stop(crew *c)
+{
+    if (c->n > 1) {
+        c->s = NULL;
+        pthread_barrier_wait(&c->go);
+        for (int i = 1; i < c->n; i++)
+            pthread_join(c->th[i], NULL);
+        pthread_barrier_destroy(&c->go);
+        pthread_barrier_destroy(&c->done);
+    }
+    for (int i = 0; i < c->n; i++)
+        sslrl_skill_destroy(c->h[i]);
+}
+
 int main(int argc, char **argv)
 {
     long n = 2000;
@@ -64,13 +168,17 @@ int main(int argc, char **argv)
                                              {"experiment", required_argument, 0, 'e'},
                                              {"regime", required_argument, 0, 'g'},
                                              {"repeat", required_argument, 0, 'R'},
+                                             {"parts", required_argument, 0, 'P'},
                                              {"help", no_argument, 0, 'h'},
                                              {0, 0, 0, 0}};
     int c;
-    long only = 0, repeat = 1;
+    long only = 0, repeat = 1, parts = 1;
     const char *only_regime = NULL;
-    while ((c = getopt_long(argc, argv, "n:w:f:r:e:g:R:h", longopts, NULL)) != -1) {
-        if (c == 'R') {
+    while ((c = getopt_long(argc, argv, "n:w:f:r:e:g:R:P:h", longopts, NULL)) != -1) {
+        if (c == 'P') {
+            if (tool_int("--parts", optarg, 1, SSLRL_SKILL_MAX_PARTS, &parts))
+                return 2;
+        } else if (c == 'R') {
             if (tool_int("--repeat", optarg, 1, 1000, &repeat))
                 return 2;
         } else if (c == 'g') {
@@ -94,7 +202,7 @@ int main(int argc, char **argv)
         } else {
             fprintf(c == 'h' ? stdout : stderr,
                     "usage: sslrl-bench [-n DECISIONS] [-w WEIGHTS_DIR] [--field F] [--robot paper|ssl] [-e EXP]\n"
-                    "                   [--regime far|near|touch] [--repeat R]\n"
+                    "                   [--regime far|near|touch] [--repeat R] [--parts N]\n"
                     "Times sslrl_skill_decide on one thread, per experiment and per regime:\n"
                     "  far:   robot 0.3-2.0 m from the ball (no action can reach it)\n"
                     "  near:  robot 0.12-0.25 m from the ball (some actions reach it)\n"
@@ -102,7 +210,9 @@ int main(int argc, char **argv)
                     "         robot's other half: the ball from under its body to a wheel)\n"
                     "With -w, the nets are DIR/expN.sslrlw; otherwise untrained 32-32 nets.\n"
                     "--repeat R decides each state R times and keeps its fastest time: the\n"
-                    "decision's own cost, without the stalls a shared machine adds.\n");
+                    "decision's own cost, without the stalls a shared machine adds.\n"
+                    "--parts N splits each decision over N threads, one handle each\n"
+                    "(sslrl_skill_decide_part / _join: the same decisions).\n");
             return c == 'h' ? 0 : 2;
         }
     }
@@ -123,29 +233,11 @@ int main(int argc, char **argv)
     for (int id = 1; id <= 6; id++) {
         if (only && id != only)
             continue;
-        sslrl_experiment e;
-        sslrl_experiment_for_world(id, &p, &e);
-        sslrl_skill *k = NULL;
-        int rc;
-        if (wdir) { /* the file's world and gamma */
-            char path[4096], err[512];
-            snprintf(path, sizeof path, "%s/exp%d.sslrlw", wdir, id);
-            if ((rc = sslrl_skill_load(path, id, &k, NULL, err, sizeof err)) != SSLRL_OK) {
-                fprintf(stderr, "sslrl-bench: %s\n", err);
-                return 1;
-            }
-        } else { /* an untrained net of the shipped shape */
-            sslrl_mlp *net = NULL;
-            int sizes[4] = {e.n_features, 32, 32, 1};
-            rc = sslrl_mlp_create(4, sizes, 1, 1, &net);
-            if (rc == SSLRL_OK)
-                rc = sslrl_skill_create(&e, &p, net, 0.98, &k);
-            sslrl_mlp_destroy(net);
-        }
-        if (rc != SSLRL_OK) {
-            fprintf(stderr, "sslrl-bench: %s\n", sslrl_strerror(rc));
+        crew cw;
+        crew_seat seats[SSLRL_SKILL_MAX_PARTS];
+        if (crew_start(&cw, seats, wdir, id, &p, (int)parts) != 0)
             return 1;
-        }
+        sslrl_skill *k = cw.h[0];
         const sslrl_world_params *kp = sslrl_world_params_of(sslrl_skill_world(k));
         for (int g = 0; g < 3; g++) {
             if (only_regime && strcmp(only_regime, regimes[g].name) != 0)
@@ -159,7 +251,7 @@ int main(int argc, char **argv)
                 t[i] = INFINITY;
                 for (long j = 0; j < repeat; j++) {
                     double t0 = tool_now();
-                    sslrl_skill_decide(k, &s, &d);
+                    crew_decide(&cw, &s, &d);
                     t[i] = fmin(t[i], (tool_now() - t0) * 1e3);
                 }
                 rollouts += d.n_rollouts;
@@ -169,7 +261,7 @@ int main(int argc, char **argv)
                    t[(long)(0.99 * (double)(n - 1))], t[n - 1], (double)rollouts / (double)n);
             fflush(stdout);
         }
-        sslrl_skill_destroy(k);
+        crew_stop(&cw);
     }
     free(t);
     return 0;
