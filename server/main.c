@@ -13,6 +13,12 @@
  * and never two of one robot at a time, so a robot's replies leave in
  * order.
  *
+ * A decision may be split (--split N): the thread that takes a request
+ * recruits up to N - 1 followers that are idle (never the leader), each
+ * prepares a part of it on its own skill handles
+ * (sslrl_skill_decide_part), and the taker joins them; the same decision,
+ * bit for bit, sooner when threads are idle.
+ *
  * The main thread does nothing but wait on a signalfd (SIGINT, SIGTERM,
  * SIGHUP, blocked from the program's first instruction by a preinit
  * function) and publish the counters once a period, so a signal is
@@ -64,6 +70,7 @@ typedef struct options {
     int max_robots;
     double deadline_ms;
     int threads;
+    int split;             /* parts a decision may have (1: not split) */
     int rt_priority;       /* 0: normal scheduling */
     double stats_period;
     int verbose;
@@ -79,12 +86,30 @@ typedef struct slot {
 } slot;
 
 struct server;
+struct live_set;
+
+/* One decision split over threads: the taker's part 0, one recruited
+ * follower's each further part. Lives on the taker's stack. */
+typedef struct split {
+    pthread_mutex_t mu;
+    pthread_cond_t cv;
+    int pending;          /* parts not yet prepared (mu) */
+    int joined;           /* the join has read the parts' handles (mu) */
+    int inside;           /* helpers still using this record (mu) */
+    int n;                /* parts */
+    const sslrl_state *s;
+    struct live_set *ls;  /* the taker's reference keeps it */
+    int skill;
+    sslrl_skill *parts[SSLRL_SKILL_MAX_PARTS]; /* NULL: that part failed */
+} split;
 
 typedef struct worker {
     struct server *srv;
     int index;             /* 0 = the main thread; also its skill handles */
-    int wake_fd;           /* eventfd: you lead now, or quit */
+    int wake_fd;           /* eventfd: you lead now, help, or quit */
     int idle;              /* waiting as a follower (lead_mu) */
+    split *help;           /* a part to prepare, and which (lead_mu) */
+    int help_part;
     pthread_t thread;
 } worker;
 
@@ -96,7 +121,7 @@ typedef struct server {
     struct live_set *cur;     /* the set new work uses */
     worker workers[MAX_THREADS];
     int n_workers;
-    pthread_mutex_t lead_mu; /* leader, workers[].idle */
+    pthread_mutex_t lead_mu; /* leader, workers[].idle and .help */
     int leader;            /* index of the leading worker, -1 for none */
     atomic_int quit;
     uint64_t deadline_ns;
@@ -255,6 +280,108 @@ static int32_t us_of(uint64_t ns)
     return us > INT32_MAX ? INT32_MAX : (int32_t)us;
 }
 
+/* ---- split decisions --------------------------------------------------------- */
+
+static void wake(worker *w);
+
+/* Makes idle followers (not the leader) helpers of sp, up to --split
+ * parts in all; returns the parts (1: none recruited). */
+static int recruit(server *srv, int self, split *sp)
+{
+    worker *got[SSLRL_SKILL_MAX_PARTS];
+    int n = 1;
+    if (srv->o.split < 2 || atomic_load(&srv->quit))
+        return 1;
+    pthread_mutex_lock(&srv->lead_mu);
+    for (int i = 0; i < srv->n_workers && n < srv->o.split; i++) {
+        worker *f = &srv->workers[i];
+        if (i != self && f->idle && i != srv->leader && !f->help) {
+            f->idle = 0;
+            f->help = sp;
+            f->help_part = n;
+            got[n++] = f;
+        }
+    }
+    sp->n = n; /* before a helper can read it: helpers take sp under lead_mu */
+    sp->pending = sp->inside = n - 1;
+    pthread_mutex_unlock(&srv->lead_mu);
+    for (int i = 1; i < n; i++)
+        wake(got[i]);
+    return n;
+}
+
+/* A helper's part of sp, on its own handles; it stays until the join has
+ * read them (its handles must not decide meanwhile), then it is free. */
+static void help_with(server *srv, worker *w, split *sp, int part)
+{
+    sslrl_skill *k = srv_skillset_skill(sp->ls->set, sp->skill, w->index);
+    int rc = k ? sslrl_skill_decide_part(k, sp->s, part, sp->n) : SSLRL_EINVAL;
+    pthread_mutex_lock(&srv->lead_mu);
+    w->help = NULL; /* not idle: no one recruits it before its next turn */
+    pthread_mutex_unlock(&srv->lead_mu);
+    pthread_mutex_lock(&sp->mu);
+    sp->parts[part] = rc == SSLRL_OK ? k : NULL;
+    if (--sp->pending == 0)
+        pthread_cond_broadcast(&sp->cv);
+    while (!sp->joined)
+        pthread_cond_wait(&sp->cv, &sp->mu);
+    if (--sp->inside == 0)
+        pthread_cond_broadcast(&sp->cv);
+    pthread_mutex_unlock(&sp->mu); /* sp may be gone from here on */
+}
+
+/* The part w was given, if any (w is not idle: no further one comes). */
+static void help_if_asked(server *srv, worker *w)
+{
+    pthread_mutex_lock(&srv->lead_mu);
+    split *help = w->help;
+    int part = w->help_part;
+    pthread_mutex_unlock(&srv->lead_mu);
+    if (help)
+        help_with(srv, w, help, part);
+}
+
+/* The decision of job j on handle k (worker `self`'s), split over idle
+ * threads where --split allows and some are idle. */
+static int decide_split(server *srv, int self, live_set *ls, const srv_job *j, sslrl_skill *k,
+                        sslrl_decision *d)
+{
+    split sp = {.s = &j->state, .ls = ls, .skill = j->skill};
+    pthread_mutex_init(&sp.mu, NULL);
+    pthread_cond_init(&sp.cv, NULL);
+    const int n = recruit(srv, self, &sp);
+    int rc;
+    if (n == 1) {
+        rc = sslrl_skill_decide(k, &j->state, d);
+    } else {
+        sp.parts[0] = k;
+        rc = sslrl_skill_decide_part(k, &j->state, 0, n);
+        pthread_mutex_lock(&sp.mu);
+        while (sp.pending > 0)
+            pthread_cond_wait(&sp.cv, &sp.mu);
+        pthread_mutex_unlock(&sp.mu);
+        int all = rc == SSLRL_OK;
+        for (int i = 1; i < n; i++)
+            all &= sp.parts[i] != NULL;
+        rc = all ? sslrl_skill_decide_join(k, &j->state, sp.parts, n, d)
+                 : sslrl_skill_decide(k, &j->state, d); /* a part failed: alone */
+        pthread_mutex_lock(&sp.mu); /* let the helpers go, and wait until they have */
+        sp.joined = 1;
+        pthread_cond_broadcast(&sp.cv);
+        while (sp.inside > 0)
+            pthread_cond_wait(&sp.cv, &sp.mu);
+        pthread_mutex_unlock(&sp.mu);
+        if (all && rc == SSLRL_OK) {
+            pthread_mutex_lock(&srv->mu);
+            srv->counters.split++;
+            pthread_mutex_unlock(&srv->mu);
+        }
+    }
+    pthread_cond_destroy(&sp.cv);
+    pthread_mutex_destroy(&sp.mu);
+    return rc;
+}
+
 /* Decides one job on skill handles `worker` and publishes the reply. */
 static void decide_and_reply(server *srv, int worker, const srv_job *j, uint64_t arrival_ns)
 {
@@ -277,7 +404,7 @@ static void decide_and_reply(server *srv, int worker, const srv_job *j, uint64_t
         return;
     }
     sslrl_decision d;
-    int rc = sslrl_skill_decide(k, &j->state, &d);
+    int rc = decide_split(srv, worker, ls, j, k, &d);
     uint64_t t1 = mono_ns();
     rp.compute_us = us_of(t1 - t0);
     if (rc != SSLRL_OK) {
@@ -391,10 +518,18 @@ static void wake(worker *w)
     }
 }
 
-/* Makes w the leader if there is none; returns whether w leads. */
-static int try_lead(server *srv, worker *w)
+/* Makes w the leader if there is none; returns whether w leads. A part
+ * of another thread's decision comes first: then *help (else NULL). */
+static int try_lead(server *srv, worker *w, split **help, int *part)
 {
     pthread_mutex_lock(&srv->lead_mu);
+    *help = w->help;
+    *part = w->help_part;
+    if (*help) {
+        w->idle = 0;
+        pthread_mutex_unlock(&srv->lead_mu);
+        return 0;
+    }
     if (srv->leader < 0)
         srv->leader = w->index;
     int lead = srv->leader == w->index;
@@ -431,13 +566,20 @@ static void hand_over(server *srv, worker *w)
  * timeout_ms. */
 static void turn(server *srv, worker *w, int timeout_ms)
 {
-    int lead = try_lead(srv, w);
+    split *help;
+    int part;
+    int lead = try_lead(srv, w, &help, &part);
+    if (help) {
+        help_with(srv, w, help, part);
+        return;
+    }
     if (lead)
         drain(srv);
     srv_job job;
     uint64_t arrival;
     if (take_job(srv, &job, &arrival)) {
         hand_over(srv, w);
+        help_if_asked(srv, w); /* recruited while it took the job: that part first */
         decide_and_reply(srv, w->index, &job, arrival);
         finish_job(srv, job.robot_id);
         return;
@@ -475,8 +617,10 @@ static void *helper_main(void *arg)
     server *srv = w->srv;
     while (!atomic_load(&srv->quit))
         turn(srv, w, 200);
-    /* Leave the leadership to someone who is still there. */
+    /* Leave the leadership to someone who is still there; no one recruits
+     * w from here on (it is not idle), but a part given before is done. */
     hand_over(srv, w);
+    help_if_asked(srv, w);
     sslrl_world_thread_cleanup();
     return NULL;
 }
@@ -634,12 +778,15 @@ static void usage(FILE *out)
             "  --max-robots N         robot ids 0..N-1 are served (default 16)\n"
             "  --deadline-ms MS       answer DEADLINE / LATE after this long (default 16)\n"
             "  --threads N            decision threads (default 2)\n"
+            "  --split N              a decision may be shared with up to N - 1 idle decision\n"
+            "                         threads (1..%d, default 4; 1: never)\n"
             "  --stats-period S       seconds between stats messages (default 1)\n"
             "  --rt-priority P        run every thread SCHED_FIFO at priority P (1..99) with\n"
             "                         memory locked (needs root or CAP_SYS_NICE)\n"
             "  --verbose              print the counters every period even when idle\n"
             "Signals: SIGHUP reloads the weights (a bad file keeps the old ones),\n"
-            "SIGINT / SIGTERM stop cleanly. See docs/SERVER.md.\n");
+            "SIGINT / SIGTERM stop cleanly. See docs/SERVER.md.\n",
+            SSLRL_SKILL_MAX_PARTS);
 }
 
 static int parse_int(const char *s, int lo, int hi, int *out)
@@ -668,7 +815,7 @@ static int parse_double(const char *s, double lo, double hi, double *out)
 static int parse_args(int argc, char **argv, options *o)
 {
     enum { O_FIELD = 256, O_ROBOT, O_RQ_URL, O_RP_URL, O_URL, O_RQ_CH, O_RP_CH, O_ST_CH, O_ROBOTS,
-           O_DEADLINE, O_THREADS, O_PERIOD, O_RT, O_VERBOSE, O_HELP };
+           O_DEADLINE, O_THREADS, O_SPLIT, O_PERIOD, O_RT, O_VERBOSE, O_HELP };
     static const struct option longopts[] = {
         {"field", required_argument, 0, O_FIELD},
         {"robot", required_argument, 0, O_ROBOT},
@@ -681,6 +828,7 @@ static int parse_args(int argc, char **argv, options *o)
         {"max-robots", required_argument, 0, O_ROBOTS},
         {"deadline-ms", required_argument, 0, O_DEADLINE},
         {"threads", required_argument, 0, O_THREADS},
+        {"split", required_argument, 0, O_SPLIT},
         {"stats-period", required_argument, 0, O_PERIOD},
         {"rt-priority", required_argument, 0, O_RT},
         {"verbose", no_argument, 0, O_VERBOSE},
@@ -696,6 +844,7 @@ static int parse_args(int argc, char **argv, options *o)
     o->max_robots = 16;
     o->deadline_ms = 16;
     o->threads = 2;
+    o->split = 4;
     o->stats_period = 1;
     int c, bad = 0;
     opterr = 0;
@@ -721,6 +870,10 @@ static int parse_args(int argc, char **argv, options *o)
         case O_THREADS:
             if (parse_int(optarg, 1, MAX_THREADS, &o->threads))
                 bad = fprintf(stderr, "sslrl-server: --threads wants 1..%d\n", MAX_THREADS);
+            break;
+        case O_SPLIT:
+            if (parse_int(optarg, 1, SSLRL_SKILL_MAX_PARTS, &o->split))
+                bad = fprintf(stderr, "sslrl-server: --split wants 1..%d\n", SSLRL_SKILL_MAX_PARTS);
             break;
         case O_PERIOD:
             if (parse_double(optarg, 0.01, 3600, &o->stats_period))

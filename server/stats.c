@@ -133,5 +133,6 @@ void srv_counters_print_summary(const srv_counters *c, double uptime_s, FILE *ou
     fprintf(out, "  compute us     p50 %.1f  p99 %.1f  max %.1f  (%llu decisions)\n",
             srv_hist_quantile_us(&c->compute, 0.5), srv_hist_quantile_us(&c->compute, 0.99),
             srv_hist_quantile_us(&c->compute, 1), (unsigned long long)c->compute.count);
+    fprintf(out, "  split          %lld (decisions shared with idle threads)\n", (long long)c->split);
     fflush(out);
 }

@@ -37,6 +37,7 @@ typedef struct srv_counters {
     srv_hist latency;      /* arrival -> reply published, every reply */
     srv_hist latency_last; /* the same since the last report */
     srv_hist compute;      /* decision compute time */
+    int64_t split;         /* decisions split over idle threads (--split) */
 } srv_counters;
 
 void srv_counters_init(srv_counters *c);

@@ -531,6 +531,61 @@ static void test_signals_stop_cleanly(void **state)
     }
 }
 
+/* --split: with threads to spare, one robot's decisions are shared with
+ * idle threads (the summary counts them) and are the library's, bit for
+ * bit; so are those of three robots asking at once (fewer idle threads to
+ * share with), and --split 1 never shares. */
+static void test_split_decisions(void **state)
+{
+    fixture *f = *state;
+    fx_write_all_weights(f, 750);
+    for (int split = 4; split >= 1; split -= 3) {
+        unlink(f->log);
+        char arg[8];
+        snprintf(arg, sizeof arg, "%d", split);
+        const char *args[] = {"--threads", "5", "--split", arg, NULL};
+        fx_start_server(f, args);
+        for (int i = 0; i < 12; i++) {
+            const int e = 1 + i % 6;
+            sslrl_state s;
+            if (i % 4 == 3)
+                slow_state(&s); /* the ball at the kicker: rollouts for every translation */
+            else
+                fx_start_state(f, e, (uint64_t)(40 + i), &s);
+            sslrl_skill_request_t rq;
+            fx_request_from_state(&s, i % 4 == 3 ? 3 : e, 0, 1, &rq);
+            sslrl_skill_reply_t rp = fx_rpc(f, &rq);
+            fx_expect_same_decision(f, i % 4 == 3 ? 3 : e, &s, &rp);
+        }
+        for (int round = 0; round < 3; round++) {
+            sslrl_state s[3];
+            int64_t seq[3];
+            for (int r = 0; r < 3; r++) {
+                fx_start_state(f, 4, (uint64_t)(60 + 3 * round + r), &s[r]);
+                sslrl_skill_request_t rq;
+                fx_request_from_state(&s[r], 4, r, 1, &rq);
+                seq[r] = fx_send_request(f, &rq);
+            }
+            for (int r = 0; r < 3; r++) {
+                sslrl_skill_reply_t rp;
+                if (!fx_wait_reply(f, seq[r], 5000, &rp))
+                    fail_msg("robot %d: no reply", r);
+                fx_expect_same_decision(f, 4, &s[r], &rp);
+            }
+        }
+        fx_stop_server(f, SIGTERM);
+        const char *log = fx_server_log(f), *at = strstr(log, "  split ");
+        if (!at)
+            fail_msg("the summary does not count split decisions:\n%s", log);
+        long n = strtol(at + strlen("  split "), NULL, 10);
+        print_message("--split %d: %ld of 21 decisions shared\n", split, n);
+        if (split == 1)
+            assert_int_equal(n, 0);
+        else
+            assert_true(n >= 8);
+    }
+}
+
 /* SIGHUP reloads: a bad new file keeps the old weights running; good new
  * files replace them all at once. */
 static void test_sighup_reload(void **state)
@@ -1121,6 +1176,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_flood, fx_setup, fx_teardown),
         cmocka_unit_test_setup_teardown(test_bad_weights_refused, fx_setup, fx_teardown),
         cmocka_unit_test_setup_teardown(test_signals_stop_cleanly, fx_setup, fx_teardown),
+        cmocka_unit_test_setup_teardown(test_split_decisions, fx_setup, fx_teardown),
         cmocka_unit_test_setup_teardown(test_sighup_reload, fx_setup, fx_teardown),
         cmocka_unit_test_setup_teardown(test_crafted_weights_refused_at_start, fx_setup, fx_teardown),
         cmocka_unit_test_setup_teardown(test_crafted_weights_keep_old_on_reload, fx_setup, fx_teardown),
