@@ -539,11 +539,11 @@ static void test_split_decisions(void **state)
 {
     fixture *f = *state;
     fx_write_all_weights(f, 750);
-    for (int split = 4; split >= 1; split -= 3) {
+    static const char *const splits[] = {"4", "1"};
+    for (int run = 0; run < 2; run++) {
+        const int split = atoi(splits[run]);
         unlink(f->log);
-        char arg[8];
-        snprintf(arg, sizeof arg, "%d", split);
-        const char *args[] = {"--threads", "5", "--split", arg, NULL};
+        const char *args[] = {"--threads", "5", "--split", splits[run], NULL};
         fx_start_server(f, args);
         for (int i = 0; i < 12; i++) {
             const int e = 1 + i % 6;
