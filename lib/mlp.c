@@ -183,6 +183,11 @@ int sslrl_mlp_copy_params(sslrl_mlp *dst, const sslrl_mlp *src)
     return SSLRL_OK;
 }
 
+int sslrl__mlp_batch_exact(const sslrl_mlp *m)
+{
+    return m->kernel != SSLRL__MLP_KERNEL_EIGEN;
+}
+
 int sslrl__mlp_same(const sslrl_mlp *a, const sslrl_mlp *b)
 {
     if (a == b)

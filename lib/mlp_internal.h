@@ -59,6 +59,10 @@ struct sslrl_mlp {
 /* 1 when a and b compute the same function the same way: the same
  * shape, parameters, normalisation and batched kernel. */
 int sslrl__mlp_same(const sslrl_mlp *a, const sslrl_mlp *b);
+/* 1 when the batched forward gives each sample the same bits at any batch
+ * size and place (the SIMD kernels; Eigen's cuts a batch into tiles whose
+ * last one may take another product). */
+int sslrl__mlp_batch_exact(const sslrl_mlp *m);
 
 enum { SSLRL__MLP_KERNEL_EIGEN = 0, SSLRL__MLP_KERNEL_AVX2 = 1 };
 

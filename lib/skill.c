@@ -58,10 +58,22 @@ struct sslrl_skill {
     int part_ok;                     /* until a join took it */
 };
 
+/* The same experiment, member by member (not the padding). */
+static int same_experiment(const sslrl_experiment *a, const sslrl_experiment *b)
+{
+    return a->id == b->id && a->moving_ball == b->moving_ball && a->keeper_mode == b->keeper_mode &&
+           a->n_dirs == b->n_dirs && a->n_speeds == b->n_speeds && a->n_actions == b->n_actions &&
+           a->n_vars == b->n_vars && a->n_features == b->n_features && a->hold == b->hold &&
+           a->velocity_inputs == b->velocity_inputs &&
+           memcmp(a->speeds, b->speeds, sizeof a->speeds) == 0 &&
+           memcmp(a->omegas, b->omegas, sizeof a->omegas) == 0 &&
+           memcmp(&a->lead_speed, &b->lead_speed, sizeof a->lead_speed) == 0;
+}
+
 /* Handles of one skill: the same experiment, world, discount and net. */
 static int siblings(const sslrl_skill *a, const sslrl_skill *b)
 {
-    return a == b || (memcmp(&a->e, &b->e, sizeof a->e) == 0 && memcmp(&a->p, &b->p, sizeof a->p) == 0 &&
+    return a == b || (same_experiment(&a->e, &b->e) && sslrl__world_params_same(&a->p, &b->p) &&
                       a->gamma == b->gamma && sslrl__mlp_same(a->m, b->m));
 }
 
@@ -560,13 +572,16 @@ static int level_zero(sslrl_skill *k, const sslrl_state *s, int a0, int a1, int 
  * the shield leaves alone on their own (level 0). */
 static int prepare(sslrl_skill *k, const sslrl_state *s, int part, int n)
 {
-    if (!k || !s || n < 1 || n > SSLRL_SKILL_MAX_PARTS || part < 0 || part >= n ||
-        s->outcome != SSLRL_OUTCOME_NONE || sslrl_world_set_state(k->w, s) != SSLRL_OK)
+    if (!k)
+        return SSLRL_EINVAL;
+    k->part_ok = 0;
+    if (!s || n < 1 || n > SSLRL_SKILL_MAX_PARTS || part < 0 || part >= n ||
+        (n > 1 && !sslrl_skill_can_split(k)) || s->outcome != SSLRL_OUTCOME_NONE ||
+        sslrl_world_set_state(k->w, s) != SSLRL_OK)
         return SSLRL_EINVAL;
     const sslrl_experiment *e = &k->e;
     const int n_act = e->n_actions, n_moving = n_act - SSLRL_N_OMEGAS;
     int rollouts = 0, n_run;
-    k->part_ok = 0;
 
     /* 0. The SSL robot's turning at each rate over a whole step. */
     k->turn_n = -1;
@@ -720,6 +735,11 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
         return SSLRL_EINVAL;
     int rc = prepare(k, s, 0, 1);
     return rc == SSLRL_OK ? finish(k, s, &k, 1, out) : rc;
+}
+
+int sslrl_skill_can_split(const sslrl_skill *k)
+{
+    return k && sslrl__mlp_batch_exact(k->m);
 }
 
 int sslrl_skill_decide_part(sslrl_skill *k, const sslrl_state *s, int part, int n_parts)

@@ -496,6 +496,17 @@ static int check_relations(const sslrl_world_params *p, char *why, size_t n)
     return SSLRL_OK;
 }
 
+int sslrl__world_params_same(const sslrl_world_params *a, const sslrl_world_params *b)
+{
+    if (a->robot_model != b->robot_model || a->field.defense_shape != b->field.defense_shape)
+        return 0;
+    for (size_t i = 0; i < sizeof param_bounds / sizeof param_bounds[0]; i++)
+        if (memcmp((const char *)a + param_bounds[i].offset, (const char *)b + param_bounds[i].offset,
+                   sizeof(double)) != 0)
+            return 0;
+    return 1;
+}
+
 int sslrl_world_params_validate(const sslrl_world_params *p, char *why, size_t whylen)
 {
     sslrl__say(why, whylen, "%s", "");

@@ -23,6 +23,9 @@ void sslrl__robot_checks(const sslrl_world_params *p, sslrl_state *s);
  * so a lookahead that counts these next states as failures keeps a robot
  * that starts at rest on the field and out of the defense areas. Always 0
  * for the paper model, which stops at once. */
+/* 1 when a and b are the same world: the robot model, the defense
+ * shape and every real-valued parameter, bit for bit (not the padding). */
+int sslrl__world_params_same(const sslrl_world_params *a, const sslrl_world_params *b);
 int sslrl__robot_cannot_stay(const sslrl_world_params *p, const double pos[2], const double vel[2]);
 /* 1 when the SSL model's ball (x, y, vx, vy), left alone, comes to rest in
  * the defense area deeper than the robot's front distance from its edge

@@ -108,6 +108,7 @@ typedef struct worker {
     int index;             /* 0 = the main thread; also its skill handles */
     int wake_fd;           /* eventfd: you lead now, help, or quit */
     int idle;              /* waiting as a follower (lead_mu) */
+    int polling;           /* in poll(), or just before it (lead_mu) */
     split *help;           /* a part to prepare, and which (lead_mu) */
     int help_part;
     pthread_t thread;
@@ -285,7 +286,8 @@ static int32_t us_of(uint64_t ns)
 static void wake(worker *w);
 
 /* Makes idle followers (not the leader) helpers of sp, up to --split
- * parts in all; returns the parts (1: none recruited). */
+ * parts in all: only those that sleep in poll(), not one that is about
+ * to take a job of its own. Returns the parts (1: none recruited). */
 static int recruit(server *srv, int self, split *sp)
 {
     worker *got[SSLRL_SKILL_MAX_PARTS];
@@ -295,7 +297,7 @@ static int recruit(server *srv, int self, split *sp)
     pthread_mutex_lock(&srv->lead_mu);
     for (int i = 0; i < srv->n_workers && n < srv->o.split; i++) {
         worker *f = &srv->workers[i];
-        if (i != self && f->idle && i != srv->leader && !f->help) {
+        if (i != self && f->idle && f->polling && i != srv->leader && !f->help) {
             f->idle = 0;
             f->help = sp;
             f->help_part = n;
@@ -346,6 +348,8 @@ static void help_if_asked(server *srv, worker *w)
 static int decide_split(server *srv, int self, live_set *ls, const srv_job *j, sslrl_skill *k,
                         sslrl_decision *d)
 {
+    if (!sslrl_skill_can_split(k)) /* its net's values depend on the batch */
+        return sslrl_skill_decide(k, &j->state, d);
     split sp = {.s = &j->state, .ls = ls, .skill = j->skill};
     pthread_mutex_init(&sp.mu, NULL);
     pthread_cond_init(&sp.cv, NULL);
@@ -363,15 +367,17 @@ static int decide_split(server *srv, int self, live_set *ls, const srv_job *j, s
         int all = rc == SSLRL_OK;
         for (int i = 1; i < n; i++)
             all &= sp.parts[i] != NULL;
-        rc = all ? sslrl_skill_decide_join(k, &j->state, sp.parts, n, d)
-                 : sslrl_skill_decide(k, &j->state, d); /* a part failed: alone */
+        if (all && sslrl_skill_decide_join(k, &j->state, sp.parts, n, d) == SSLRL_OK)
+            rc = SSLRL_OK;
+        else /* a part or the join failed: alone */
+            rc = sslrl_skill_decide(k, &j->state, d), all = 0;
         pthread_mutex_lock(&sp.mu); /* let the helpers go, and wait until they have */
         sp.joined = 1;
         pthread_cond_broadcast(&sp.cv);
         while (sp.inside > 0)
             pthread_cond_wait(&sp.cv, &sp.mu);
         pthread_mutex_unlock(&sp.mu);
-        if (all && rc == SSLRL_OK) {
+        if (all) {
             pthread_mutex_lock(&srv->mu);
             srv->counters.split++;
             pthread_mutex_unlock(&srv->mu);
@@ -579,7 +585,6 @@ static void turn(server *srv, worker *w, int timeout_ms)
     uint64_t arrival;
     if (take_job(srv, &job, &arrival)) {
         hand_over(srv, w);
-        help_if_asked(srv, w); /* recruited while it took the job: that part first */
         decide_and_reply(srv, w->index, &job, arrival);
         finish_job(srv, job.robot_id);
         return;
@@ -589,7 +594,20 @@ static void turn(server *srv, worker *w, int timeout_ms)
     fds[n++] = (struct pollfd){w->wake_fd, POLLIN, 0};
     if (lead)
         fds[n++] = (struct pollfd){lcm_get_fileno(srv->rx), POLLIN, 0};
-    if (poll(fds, (nfds_t)n, timeout_ms) <= 0)
+    /* recruitable while it sleeps (a part given since try_lead: at once) */
+    pthread_mutex_lock(&srv->lead_mu);
+    help = w->help;
+    w->polling = !help;
+    pthread_mutex_unlock(&srv->lead_mu);
+    if (help) {
+        help_if_asked(srv, w);
+        return;
+    }
+    int ready = poll(fds, (nfds_t)n, timeout_ms);
+    pthread_mutex_lock(&srv->lead_mu);
+    w->polling = 0;
+    pthread_mutex_unlock(&srv->lead_mu);
+    if (ready <= 0)
         return;
     if (fds[0].revents & POLLIN) {
         uint64_t v;

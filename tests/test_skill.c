@@ -28,20 +28,26 @@ static int setup(void **st)
     return 0;
 }
 
-/* A skill of experiment id with an untrained 16-16 net; lead: its lead
- * speed (0: none). */
-static sslrl_skill *make_led_skill(int id, uint64_t seed, double lead)
+/* A skill of experiment id with an untrained width-width net; lead: its
+ * lead speed (0: none). */
+static sslrl_skill *make_wide_skill(int id, uint64_t seed, double lead, int width)
 {
     sslrl_experiment e;
     sslrl_experiment_for_world(id, &P, &e);
     assert_int_equal(sslrl_experiment_set_lead(&e, lead), SSLRL_OK);
-    int sizes[4] = {e.n_features, 16, 16, 1};
+    int sizes[4] = {e.n_features, width, width, 1};
     sslrl_mlp *m = NULL;
     assert_int_equal(sslrl_mlp_create(4, sizes, 4, seed, &m), SSLRL_OK);
     sslrl_skill *k = NULL;
     assert_int_equal(sslrl_skill_create(&e, &P, m, 0.98, &k), SSLRL_OK);
     sslrl_mlp_destroy(m);
     return k;
+}
+
+/* ... a 16-16 net (its output layer runs on the Eigen forward) */
+static sslrl_skill *make_led_skill(int id, uint64_t seed, double lead)
+{
+    return make_wide_skill(id, seed, lead, 16);
 }
 
 static sslrl_skill *make_skill(int id, uint64_t seed) { return make_led_skill(id, seed, 0); }
@@ -648,14 +654,20 @@ static void *part_main(void *arg)
 /* A decision split into 2, 3 or 8 parts on handles of one skill (the
  * joining handle one of them or not, the parts on threads of their own or
  * one after another) is sslrl_skill_decide()'s, bit for bit: the action,
- * value and rollout count, every q and every next state. */
+ * value and rollout count, every q and every next state. Every handle
+ * decided another state before (the join must fill all of its arrays).
+ * The nets are 32-32, the shipped shape, whose forward is the SIMD one
+ * (sslrl_skill_can_split). */
 static void check_parts(int id, int n_states)
 {
-    sslrl_skill *ref = make_skill(id, 11), *h[SSLRL_SKILL_MAX_PARTS];
+    sslrl_skill *ref = make_wide_skill(id, 11, 0, 32), *h[SSLRL_SKILL_MAX_PARTS];
     for (int i = 0; i < SSLRL_SKILL_MAX_PARTS; i++)
-        h[i] = make_skill(id, 11);
+        h[i] = make_wide_skill(id, 11, 0, 32);
     const sslrl_experiment *e = sslrl_skill_experiment(ref);
     const int n_act = e->n_actions;
+    assert_true(sslrl_skill_can_split(ref));
+    double *q0 = malloc(sizeof(double) * SSLRL_MAX_ACTIONS);
+    sslrl_state *next0 = malloc(sizeof(sslrl_state) * SSLRL_MAX_ACTIONS), other;
     sslrl_rng r;
     sslrl_rng_seed(&r, 500 + id);
     int shielded = 0, all_out = 0;
@@ -663,6 +675,8 @@ static void check_parts(int id, int n_states)
         const sslrl_state s = split_state(e, &r, i);
         sslrl_decision d0, d1;
         assert_int_equal(sslrl_skill_decide(ref, &s, &d0), SSLRL_OK);
+        memcpy(q0, sslrl_skill_q(ref), sizeof(double) * n_act);
+        memcpy(next0, sslrl_skill_next_states(ref), sizeof(sslrl_state) * n_act);
         int live = 0, stuck = 0; /* stuck: could not brake on the field (the shield's level 1) */
         for (int a = 0; a < n_act; a++) {
             const sslrl_state *nx = &sslrl_skill_next_states(ref)[a];
@@ -674,6 +688,10 @@ static void check_parts(int id, int n_states)
         all_out += live > 0 && stuck == live; /* then the net values them all */
         const int n = i % 3 == 0 ? 2 : i % 3 == 1 ? 3 : SSLRL_SKILL_MAX_PARTS;
         sslrl_skill *joiner = i % 2 ? h[0] : ref;
+        sslrl_experiment_start(e, &P, 9000 + (uint64_t)i, &other); /* stale arrays everywhere */
+        for (int p = 0; p < SSLRL_SKILL_MAX_PARTS; p++)
+            assert_int_equal(sslrl_skill_decide(h[p], &other, &d1), SSLRL_OK);
+        assert_int_equal(sslrl_skill_decide(ref, &other, &d1), SSLRL_OK);
         if (i % 4 == 0) {
             pthread_t th[SSLRL_SKILL_MAX_PARTS];
             struct part_job jobs[SSLRL_SKILL_MAX_PARTS];
@@ -694,13 +712,12 @@ static void check_parts(int id, int n_states)
         assert_memory_equal(&d1.value, &d0.value, sizeof d0.value);
         assert_memory_equal(&d1.command, &d0.command, sizeof d0.command);
         assert_int_equal(d1.n_rollouts, d0.n_rollouts);
-        sslrl_decision again;
-        assert_int_equal(sslrl_skill_decide(ref, &s, &again), SSLRL_OK);
-        assert_memory_equal(sslrl_skill_q(joiner), sslrl_skill_q(ref), sizeof(double) * n_act);
+        assert_memory_equal(sslrl_skill_q(joiner), q0, sizeof(double) * n_act);
         for (int a = 0; a < n_act; a++)
-            assert_memory_equal(&sslrl_skill_next_states(joiner)[a], &sslrl_skill_next_states(ref)[a],
-                                sizeof(sslrl_state));
+            assert_memory_equal(&sslrl_skill_next_states(joiner)[a], &next0[a], sizeof(sslrl_state));
     }
+    free(q0);
+    free(next0);
     print_message("exp %d: %d of %d states with next states ruled out, %d with every one stuck\n", id, shielded,
                   n_states, all_out);
     if (P.robot_model == SSLRL_ROBOT_SSL)
@@ -726,11 +743,21 @@ static void test_parts_ssl(void **st)
 }
 
 /* A join refuses what it cannot join: a part missing, prepared on another
- * state or as another part, of another skill, or joined already. */
+ * state or as another part, of another skill, or joined already. And a
+ * net on the Eigen forward (16-16 nets: the output layer) does not split. */
 static void test_parts_errors(void **st)
 {
     (void)st;
-    sslrl_skill *a = make_skill(3, 2), *b = make_skill(3, 2), *other = make_skill(3, 9);
+    sslrl_skill *eig = make_skill(3, 2);
+    sslrl_state s0;
+    sslrl_experiment_start(sslrl_skill_experiment(eig), &P, 3, &s0);
+    assert_false(sslrl_skill_can_split(eig));
+    assert_false(sslrl_skill_can_split(NULL));
+    assert_int_equal(sslrl_skill_decide_part(eig, &s0, 0, 2), SSLRL_EINVAL);
+    assert_int_equal(sslrl_skill_decide_part(eig, &s0, 0, 1), SSLRL_OK);
+    sslrl_skill_destroy(eig);
+    sslrl_skill *a = make_wide_skill(3, 2, 0, 32), *b = make_wide_skill(3, 2, 0, 32),
+                *other = make_wide_skill(3, 9, 0, 32);
     sslrl_skill *parts[2] = {a, b};
     sslrl_state s, t;
     sslrl_decision d;

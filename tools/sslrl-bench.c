@@ -131,6 +131,11 @@ static int crew_start(crew *c, crew_seat *seats, const char *wdir, int id, const
             return -1;
     if (n == 1)
         return 0;
+    if (!sslrl_skill_can_split(c->h[0])) {
+        fprintf(stderr, "sslrl-bench: --parts: experiment %d's net runs on the Eigen forward here, "
+                        "whose values depend on the batch (sslrl_skill_can_split)\n", id);
+        return -1;
+    }
     pthread_barrier_init(&c->go, NULL, (unsigned)n);
     pthread_barrier_init(&c->done, NULL, (unsigned)n);
     for (int i = 1; i < n; i++) {
@@ -251,7 +256,10 @@ int main(int argc, char **argv)
                 t[i] = INFINITY;
                 for (long j = 0; j < repeat; j++) {
                     double t0 = tool_now();
-                    crew_decide(&cw, &s, &d);
+                    if (crew_decide(&cw, &s, &d) != SSLRL_OK) {
+                        fprintf(stderr, "sslrl-bench: experiment %d: the lookahead refused a state\n", id);
+                        return 1;
+                    }
                     t[i] = fmin(t[i], (tool_now() - t0) * 1e3);
                 }
                 rollouts += d.n_rollouts;

@@ -158,9 +158,17 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
  * choice. k may be one of the parts. A part is joined once; the join
  * reads the parts' handles, which must not decide meanwhile. Both return
  * SSLRL_OK or SSLRL_EINVAL (NULL, a part index outside 0..n-1, a terminal
- * or non-finite state; for the join, a part not prepared on s as part i
- * of n, already joined, or of another skill). Neither allocates. */
+ * or non-finite state, n > 1 where sslrl_skill_can_split() says no; for
+ * the join, a part not prepared on s as part i of n, already joined, or of
+ * another skill). Neither allocates.
+ *
+ * sslrl_skill_can_split(k) is 1 when k's net gives each next state the
+ * same value in any batch (its SIMD forward, which the CPU's AVX2
+ * selects); 0 otherwise (the Eigen forward of a CPU without AVX2, whose
+ * values can differ in the last bit with the batch's size), and then only
+ * n = 1 is accepted. */
 #define SSLRL_SKILL_MAX_PARTS 8
+int sslrl_skill_can_split(const sslrl_skill *k);
 int sslrl_skill_decide_part(sslrl_skill *k, const sslrl_state *s, int part, int n_parts);
 int sslrl_skill_decide_join(sslrl_skill *k, const sslrl_state *s, sslrl_skill *const *parts,
                             int n_parts, sslrl_decision *out);
