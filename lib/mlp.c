@@ -289,7 +289,10 @@ int sslrl_mlp_forward_batch(sslrl_mlp *m, const double *X, int n, double *y)
         return SSLRL_EINVAL;
     if (n == 1) {
         /* As a pair of the same sample: the product kernels of a batch,
-         * not Eigen's matrix-vector ones, so the bits any batch gives it. */
+         * not Eigen's matrix-vector ones, so the bits a batch gives it
+         * (any batch with the SIMD kernels; with Eigen's, a batch whose
+         * last tile of columns is one or two wide sums those in another
+         * order: sslrl__mlp_batch_exact). */
         const int nin = m->sizes[0];
         double y2[2];
         memcpy(m->one, X, (size_t)nin * sizeof *X);
