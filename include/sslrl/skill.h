@@ -163,10 +163,11 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
  * another skill). Neither allocates.
  *
  * sslrl_skill_can_split(k) is 1 when k's net gives each next state the
- * same value in any batch (its SIMD forward, which the CPU's AVX2
- * selects); 0 otherwise (the Eigen forward of a CPU without AVX2, whose
- * values can differ in the last bit with the batch's size), and then only
- * n = 1 is accepted. */
+ * same value in any batch (its SIMD forward, which a CPU with AVX2 runs
+ * for the shipped shapes); 0 otherwise (the Eigen forward: a CPU without
+ * AVX2, or a shape the SIMD forward does not take, such as a 16-16 net's
+ * output layer; its values can differ in the last bit with the batch's
+ * size), and then only n = 1 is accepted. */
 #define SSLRL_SKILL_MAX_PARTS 8
 int sslrl_skill_can_split(const sslrl_skill *k);
 int sslrl_skill_decide_part(sslrl_skill *k, const sslrl_state *s, int part, int n_parts);
