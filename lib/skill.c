@@ -11,7 +11,7 @@
 #include "mlp_internal.h"
 #include "world_internal.h"
 
-/* A decision's part as prepare() left it (sslrl_skill_decide_part). */
+/* A decision's part as sslrl_skill_decide_part() left it. */
 typedef struct sslrl__skill_part {
     sslrl_state s;
     int index, of, rollouts;
@@ -567,10 +567,17 @@ static int level_zero(sslrl_skill *k, const sslrl_state *s, int a0, int a1, int 
     return n;
 }
 
+/* A kick action's step kicks: the ball at the kicker, not yet kicked
+ * (the step decides it once, at its start). */
+static int kick_fires(const sslrl_skill *k, const sslrl_state *s)
+{
+    return !s->kicked && sslrl_world_ball_at_kicker(&k->p, s->robot, s->ball);
+}
+
 /* Steps 0-3 of a decision for the actions of part `part` of n (one part:
  * all of them), and the net's values of those of their live next states
  * the shield leaves alone on their own (level 0). */
-static int prepare(sslrl_skill *k, const sslrl_state *s, int part, int n)
+int sslrl_skill_decide_part(sslrl_skill *k, const sslrl_state *s, int part, int n)
 {
     if (!k)
         return SSLRL_EINVAL;
@@ -604,7 +611,7 @@ static int prepare(sslrl_skill *k, const sslrl_state *s, int part, int n)
     /* 2. The kick, when it reaches the ball: followed once for all nine
      * kick actions with a round body, once each with a flat front. */
     if (part == n - 1) {
-        if (!s->kicked && sslrl_world_ball_at_kicker(&k->p, s->robot, s->ball)) {
+        if (kick_fires(k, s)) {
             if (k->p.robot_model == SSLRL_ROBOT_SSL) {
                 rollouts += ssl_kicks(k, s, n_moving);
             } else {
@@ -650,8 +657,8 @@ static void take(sslrl_skill *k, const sslrl_skill *h, int a0, int a1)
 
 /* Steps 4-6 of the decision prepared in parts[0..n) (part i of n on the
  * same state s by parts[i], of the same file as k; k itself may be one). */
-static int finish(sslrl_skill *k, const sslrl_state *s, sslrl_skill *const *parts, int n,
-                  sslrl_decision *out)
+int sslrl_skill_decide_join(sslrl_skill *k, const sslrl_state *s, sslrl_skill *const *parts, int n,
+                            sslrl_decision *out)
 {
     if (!k || !s || !out || !parts || n < 1 || n > SSLRL_SKILL_MAX_PARTS)
         return SSLRL_EINVAL;
@@ -723,8 +730,7 @@ static int finish(sslrl_skill *k, const sslrl_state *s, sslrl_skill *const *part
     out->command = k->cmd[best];
     /* a kick action kicks only from the ball at the kicker (the step's
      * rule, step 2); otherwise it only turns, and the command says so */
-    out->command.kick = best >= n_moving && !s->kicked &&
-                        sslrl_world_ball_at_kicker(&k->p, s->robot, s->ball);
+    out->command.kick = best >= n_moving && kick_fires(k, s);
     out->n_rollouts = rollouts;
     return SSLRL_OK;
 }
@@ -733,24 +739,13 @@ int sslrl_skill_decide(sslrl_skill *k, const sslrl_state *s, sslrl_decision *out
 {
     if (!out)
         return SSLRL_EINVAL;
-    int rc = prepare(k, s, 0, 1);
-    return rc == SSLRL_OK ? finish(k, s, &k, 1, out) : rc;
+    int rc = sslrl_skill_decide_part(k, s, 0, 1);
+    return rc == SSLRL_OK ? sslrl_skill_decide_join(k, s, &k, 1, out) : rc;
 }
 
 int sslrl_skill_can_split(const sslrl_skill *k)
 {
     return k && sslrl__mlp_batch_exact(k->m);
-}
-
-int sslrl_skill_decide_part(sslrl_skill *k, const sslrl_state *s, int part, int n_parts)
-{
-    return prepare(k, s, part, n_parts);
-}
-
-int sslrl_skill_decide_join(sslrl_skill *k, const sslrl_state *s, sslrl_skill *const *parts,
-                            int n_parts, sslrl_decision *out)
-{
-    return finish(k, s, parts, n_parts, out);
 }
 
 int sslrl_skill_rollout(sslrl_skill *k, const sslrl_state *s, int a, sslrl_state *next)

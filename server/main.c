@@ -597,10 +597,11 @@ static void turn(server *srv, worker *w, int timeout_ms)
     /* recruitable while it sleeps (a part given since try_lead: at once) */
     pthread_mutex_lock(&srv->lead_mu);
     help = w->help;
+    part = w->help_part;
     w->polling = !help;
     pthread_mutex_unlock(&srv->lead_mu);
     if (help) {
-        help_if_asked(srv, w);
+        help_with(srv, w, help, part);
         return;
     }
     int ready = poll(fds, (nfds_t)n, timeout_ms);
