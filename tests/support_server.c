@@ -175,14 +175,14 @@ int fx_teardown(void **state)
     return 0;
 }
 
-/* Starts the server with the fixture's URLs, the options `opts` and the
- * weights paths `paths` (both NULL-terminated; paths NULL: the fixture's
- * weights directory); stderr and stdout go to f->log. */
-pid_t fx_spawn_server_args(fixture *f, const char *const *opts, const char *const *paths)
+/* Starts build/bin/PROGRAM with the fixture's URLs, the options `opts`
+ * and then `args` (both NULL-terminated, either NULL); stderr and stdout
+ * go to f->log. */
+pid_t fx_spawn(fixture *f, const char *program, const char *const *opts, const char *const *args)
 {
     const char *build = getenv("SSLRL_BUILD") ? getenv("SSLRL_BUILD") : "build";
     char bin[256];
-    snprintf(bin, sizeof bin, "%s/bin/sslrl-server", build);
+    snprintf(bin, sizeof bin, "%s/bin/%s", build, program);
     const char *argv[40];
     int n = 0;
     argv[n++] = bin;
@@ -192,10 +192,8 @@ pid_t fx_spawn_server_args(fixture *f, const char *const *opts, const char *cons
     argv[n++] = f->rp_url;
     for (int i = 0; opts && opts[i] && n < 30; i++)
         argv[n++] = opts[i];
-    if (!paths)
-        argv[n++] = f->weights;
-    for (int i = 0; paths && paths[i] && n < 38; i++)
-        argv[n++] = paths[i];
+    for (int i = 0; args && args[i] && n < 38; i++)
+        argv[n++] = args[i];
     argv[n] = NULL;
     posix_spawn_file_actions_t fa;
     posix_spawn_file_actions_init(&fa);
@@ -207,6 +205,12 @@ pid_t fx_spawn_server_args(fixture *f, const char *const *opts, const char *cons
     if (rc != 0)
         fail_msg("cannot start %s: %s", bin, strerror(rc));
     return pid;
+}
+
+pid_t fx_spawn_server_args(fixture *f, const char *const *opts, const char *const *paths)
+{
+    const char *const own[] = {f->weights, NULL};
+    return fx_spawn(f, "sslrl-server", opts, paths ? paths : own);
 }
 
 /* The server's log so far (static buffer). */

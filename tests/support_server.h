@@ -80,6 +80,9 @@ int fx_teardown(void **state);
  * weights paths `paths` (both NULL-terminated; paths NULL: the fixture's
  * weights directory); stderr and stdout go to f->log. */
 pid_t fx_spawn_server_args(fixture *f, const char *const *opts, const char *const *paths);
+/* The same for another program of build/bin (sslrl-echo ...): its options
+ * `opts`, then `args`, either NULL. */
+pid_t fx_spawn(fixture *f, const char *program, const char *const *opts, const char *const *args);
 
 /* The server's log so far (static buffer). */
 const char *fx_server_log(const fixture *f);

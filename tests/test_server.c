@@ -1085,6 +1085,82 @@ static void test_rt_priority(void **state)
     fx_expect_same_decision(f, 3, &s, &rp);
 }
 
+/* Runs build/bin/sslrl-latency ARGS on the fixture's URLs, its output into
+ * text; returns its exit status (-1 if it did not exit). */
+static int run_latency(const fixture *f, const char *args, char *text, size_t n)
+{
+    const char *build = getenv("SSLRL_BUILD") ? getenv("SSLRL_BUILD") : "build";
+    char cmd[1024], out[256];
+    snprintf(out, sizeof out, "%s/latency.out", f->dir);
+    snprintf(cmd, sizeof cmd, "%s/bin/sslrl-latency --request-url '%s' --reply-url '%s' %s >%s 2>&1",
+             build, f->rq_url, f->rp_url, args, out);
+    int rc = system(cmd);
+    text[0] = 0;
+    FILE *fp = fopen(out, "r");
+    if (fp) {
+        size_t got = fread(text, 1, n - 1, fp);
+        text[got] = 0;
+        fclose(fp);
+    }
+    return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+/* LCM alone: sslrl-echo answers each request at once, OK with action 0
+ * and the request's own robot, seq and clock; sslrl-latency against it
+ * counts one robot's replies at 60 Hz, and its per-request overhead
+ * (rtt - dec) is then the round trip itself. Bad options are refused. */
+static void test_echo_and_latency_bench(void **state)
+{
+    fixture *f = *state;
+    const char *build = getenv("SSLRL_BUILD") ? getenv("SSLRL_BUILD") : "build";
+    char cmd[512];
+    snprintf(cmd, sizeof cmd, "%s/bin/sslrl-echo --rt-priority 0 2>/dev/null", build);
+    int rc = system(cmd);
+    assert_true(WIFEXITED(rc) && WEXITSTATUS(rc) == 2);
+
+    fx_write_all_weights(f, 900);
+    const char *secs[] = {"--seconds", "30", NULL};
+    f->pid = fx_spawn(f, "sslrl-echo", secs, NULL);
+    sslrl_state s;
+    fx_start_state(f, 2, 7, &s);
+    sslrl_skill_request_t rq;
+    fx_request_from_state(&s, 2, 4, 1, &rq);
+    sslrl_skill_reply_t rp;
+    int answered = 0;
+    for (double end = fx_now_s() + 10; !answered && fx_now_s() < end;)
+        answered = fx_wait_reply(f, fx_send_request(f, &rq), 100, &rp);
+    if (!answered)
+        fail_msg("sslrl-echo did not answer; log:\n%s", fx_server_log(f));
+    assert_int_equal(rp.status, ST_OK);
+    assert_int_equal(rp.action, 0);
+    assert_int_equal(rp.robot_id, 4);
+    assert_int_equal(rp.skill, 2);
+    assert_int_equal(rp.timestamp_us, rq.timestamp_us);
+    assert_int_equal(rp.compute_us, 0);
+
+    char text[8192], args[512];
+    snprintf(args, sizeof args, "--weights %s --robots 0", f->weights);
+    assert_int_equal(run_latency(f, args, text, sizeof text), 2);
+    snprintf(args, sizeof args, "--weights %s --robots 1 --seconds 1 --flat-seconds 0", f->weights);
+    if (run_latency(f, args, text, sizeof text) != 0)
+        fail_msg("sslrl-latency failed:\n%s", text);
+    const char *row = strstr(text, "\n1x 60 Hz");
+    if (!row)
+        fail_msg("no \"1x 60 Hz\" row:\n%s", text);
+    long long replies, misses, lost;
+    double per_s, rtt[4], dec[3], gap, over;
+    int got = sscanf(row + 1 + 14, "%lld %lf %lf %lf %lf %lf | %lf %lf %lf | %lf %lf %lld %lld",
+                     &replies, &per_s, &rtt[0], &rtt[1], &rtt[2], &rtt[3], &dec[0], &dec[1], &dec[2],
+                     &gap, &over, &misses, &lost);
+    if (got != 13)
+        fail_msg("cannot read the row (%d fields):\n%s", got, text);
+    if (replies < 50 || replies > 61 || lost != 0)
+        fail_msg("one robot at 60 Hz for 1 s: %lld replies, %lld lost:\n%s", replies, lost, text);
+    assert_true(dec[0] == 0 && dec[1] == 0 && dec[2] == 0);
+    assert_true(rtt[0] > 0 && rtt[0] <= rtt[1] && rtt[1] <= rtt[2] && rtt[2] <= rtt[3]);
+    assert_true(over == rtt[1] && gap == rtt[1]);
+}
+
 /* Runs examples/dmm_example.py with the bindings in DIR/py and ARGS against
  * the fixture's server; its output into text. Returns system()'s status. */
 static int run_example(const fixture *f, const char *py, const char *args, char *text, size_t n)
@@ -1184,6 +1260,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_signal_storm_under_flood, fx_setup, fx_teardown),
         cmocka_unit_test_setup_teardown(test_reload_keeps_intake, fx_setup, fx_teardown),
         cmocka_unit_test_setup_teardown(test_rt_priority, fx_setup, fx_teardown),
+        cmocka_unit_test_setup_teardown(test_echo_and_latency_bench, fx_setup, fx_teardown),
         cmocka_unit_test_setup_teardown(test_python_dmm_example, fx_setup, fx_teardown),
     };
     if (getenv("SSLRL_TEST_FILTER")) /* e.g. SSLRL_TEST_FILTER='*storm*' */

@@ -151,6 +151,7 @@ void play_sort(play *pl)
 {
     qsort(pl->rtt.v, pl->rtt.n, sizeof *pl->rtt.v, cmp_double);
     qsort(pl->compute.v, pl->compute.n, sizeof *pl->compute.v, cmp_double);
+    qsort(pl->over.v, pl->over.n, sizeof *pl->over.v, cmp_double);
 }
 
 double play_quantile(const play_samples *s, double q)
@@ -287,6 +288,7 @@ static void on_reply(play *pl, const play_arrival *a)
         finish_episode(pl, r, -1);
     } else {
         samples_add(&pl->compute, rp.compute_us);
+        samples_add(&pl->over, rtt_us - rp.compute_us);
         if (pl->hooks.on_command && pl->hooks.on_command(pl, r, &rp))
             r->phase = pl->stop_sending ? PLAY_IDLE : PLAY_READY;
         else
@@ -352,7 +354,7 @@ int play_run(play *pl, uint64_t until_ns)
 
 void play_reset_counters(play *pl)
 {
-    pl->rtt.n = pl->compute.n = 0;
+    pl->rtt.n = pl->compute.n = pl->over.n = 0;
     pl->sent = pl->replies = pl->resent = pl->lost = pl->stray = pl->misses = 0;
     pl->skipped_ticks = pl->refused = pl->episodes_done = 0;
     memset(pl->by_status, 0, sizeof pl->by_status);
@@ -457,5 +459,6 @@ void play_close(play *pl)
         sslrl_skill_destroy(pl->skills[e].local);
     free(pl->rtt.v);
     free(pl->compute.v);
+    free(pl->over.v);
     memset(pl, 0, sizeof *pl);
 }

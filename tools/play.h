@@ -134,6 +134,8 @@ struct play {
     int stop_sending;
     /* counters of the current run (play_reset_counters) */
     play_samples rtt, compute; /* microseconds */
+    play_samples over;         /* rtt - compute of each reply with a command: what the
+                                * round trip adds to the decision */
     int64_t sent, replies, by_status[SSLRL_DMM_N_STATUS], resent, lost, stray, misses;
     int64_t skipped_ticks, refused, episodes_done;
     int64_t dropped;           /* replies that found the receiver's queue full */

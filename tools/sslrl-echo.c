@@ -2,7 +2,9 @@
  * the request channel at once with an OK reply of action 0: the same
  * decode, encode and publish as sslrl-server, without a decision. Run
  * sslrl-latency against it to see what LCM alone costs
- * (docs/BENCHMARKS.md). Stops on SIGINT / SIGTERM, or after --seconds.
+ * (docs/BENCHMARKS.md); --rt-priority as the server's, so that LCM alone
+ * is measured under the scheduling the server is. Stops on SIGINT /
+ * SIGTERM, or after --seconds.
  */
 #include <getopt.h>
 #include <lcm/lcm.h>
@@ -12,12 +14,14 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "play.h"
 #include "sslrl_dmm.h"
 #include "tool_common.h"
 
 typedef struct echo {
     const char *request_url, *reply_url, *request_channel, *reply_channel;
     double seconds;        /* 0: until a signal */
+    int rt_priority;       /* 0: normal scheduling */
     lcm_t *rx, *tx;
     long answered;
 } echo;
@@ -53,17 +57,19 @@ static void on_request(const lcm_recv_buf_t *rb, const char *channel, void *user
 
 static int parse_args(int argc, char **argv, echo *ec)
 {
-    enum { O_RQ_URL = 256, O_RP_URL, O_URL, O_RQ_CH, O_RP_CH, O_SECONDS, O_HELP };
+    enum { O_RQ_URL = 256, O_RP_URL, O_URL, O_RQ_CH, O_RP_CH, O_SECONDS, O_RT, O_HELP };
     static const struct option longopts[] = {
         {"request-url", required_argument, 0, O_RQ_URL}, {"reply-url", required_argument, 0, O_RP_URL},
         {"url", required_argument, 0, O_URL},            {"request-channel", required_argument, 0, O_RQ_CH},
         {"reply-channel", required_argument, 0, O_RP_CH}, {"seconds", required_argument, 0, O_SECONDS},
-        {"help", no_argument, 0, O_HELP},                {0, 0, 0, 0}};
+        {"rt-priority", required_argument, 0, O_RT},     {"help", no_argument, 0, O_HELP},
+        {0, 0, 0, 0}};
     ec->request_url = SSLRL_DMM_REQUEST_URL;
     ec->reply_url = SSLRL_DMM_REPLY_URL;
     ec->request_channel = SSLRL_DMM_REQUEST_CHANNEL;
     ec->reply_channel = SSLRL_DMM_REPLY_CHANNEL;
     int c, bad = 0;
+    long n = 0;
     while (!bad && (c = getopt_long(argc, argv, "h", longopts, NULL)) != -1) {
         switch (c) {
         case O_RQ_URL: ec->request_url = optarg; break;
@@ -72,11 +78,18 @@ static int parse_args(int argc, char **argv, echo *ec)
         case O_RQ_CH: ec->request_channel = optarg; break;
         case O_RP_CH: ec->reply_channel = optarg; break;
         case O_SECONDS: bad = tool_double("--seconds", optarg, 0, 86400, &ec->seconds); break;
+        case O_RT:
+            bad = tool_int("--rt-priority", optarg, 1, 99, &n);
+            ec->rt_priority = (int)n;
+            break;
         case 'h':
         case O_HELP:
             printf("usage: sslrl-echo [--request-url URL] [--reply-url URL] [--url URL]\n"
                    "                  [--request-channel CH] [--reply-channel CH] [--seconds S]\n"
-                   "Answers every skill request at once with an OK reply of action 0.\n");
+                   "                  [--rt-priority P]\n"
+                   "Answers every skill request at once with an OK reply of action 0.\n"
+                   "--rt-priority P: SCHED_FIFO at priority P (1..99; root), LCM's own\n"
+                   "threads too.\n");
             return 1;
         default: bad = 1;
         }
@@ -97,6 +110,9 @@ int main(int argc, char **argv)
         return rc > 0 ? 0 : 2;
     signal(SIGINT, on_signal);
     signal(SIGTERM, on_signal);
+    /* before lcm_create(): LCM's receive thread inherits the policy */
+    if (ec.rt_priority && play_rt_priority(ec.rt_priority, "sslrl-echo") < 0)
+        return 1;
     ec.rx = lcm_create(ec.request_url);
     ec.tx = strcmp(ec.request_url, ec.reply_url) ? lcm_create(ec.reply_url) : ec.rx;
     if (!ec.rx || !ec.tx || !lcm_subscribe(ec.rx, ec.request_channel, on_request, &ec)) {

@@ -79,23 +79,23 @@ static void print_header(const options *o)
         printf(" %d", o->play.skills[i]);
     printf(", %s%s\n", o->burst ? "robots in one burst per tick" : "robots spread over the tick",
            o->kicker ? ", every state with the ball at the kicker (worst case)" : "");
-    printf("%-14s %7s %8s %8s %8s %8s %8s | %8s %8s %8s | %6s %6s %5s\n", "setting", "replies",
-           "per_s", "rtt_p50", "rtt_p99", "rtt_p999", "rtt_max", "dec_p50", "dec_p99", "dec_max",
-           "p99gap", "misses", "lost");
-    printf("%-14s %7s %8s %8s %8s %8s %8s | %8s %8s %8s | %6s %6s %5s\n", "", "", "", "us", "us",
-           "us", "us", "us", "us", "us", "us", ">16ms", "");
+    printf("%-14s %7s %8s %8s %8s %8s %8s | %8s %8s %8s | %6s %8s %6s %5s\n", "setting",
+           "replies", "per_s", "rtt_p50", "rtt_p99", "rtt_p999", "rtt_max", "dec_p50", "dec_p99",
+           "dec_max", "p99gap", "over_p99", "misses", "lost");
+    printf("%-14s %7s %8s %8s %8s %8s %8s | %8s %8s %8s | %6s %8s %6s %5s\n", "", "", "", "us",
+           "us", "us", "us", "us", "us", "us", "us", "us", ">16ms", "");
 }
 
 static void print_row(play *pl, const char *label, double seconds)
 {
     play_sort(pl);
     const play_samples *t = &pl->rtt, *c = &pl->compute;
-    printf("%-14s %7lld %8.1f %8.1f %8.1f %8.1f %8.1f | %8.1f %8.1f %8.1f | %6.1f %6lld %5lld\n",
+    printf("%-14s %7lld %8.1f %8.1f %8.1f %8.1f %8.1f | %8.1f %8.1f %8.1f | %6.1f %8.1f %6lld %5lld\n",
            label, (long long)pl->replies, pl->replies / seconds, play_quantile(t, 0.5),
            play_quantile(t, 0.99), play_quantile(t, 0.999), play_quantile(t, 1.0),
            play_quantile(c, 0.5), play_quantile(c, 0.99), play_quantile(c, 1.0),
-           play_quantile(t, 0.99) - play_quantile(c, 0.99), (long long)pl->misses,
-           (long long)(pl->lost + pl->refused));
+           play_quantile(t, 0.99) - play_quantile(c, 0.99), play_quantile(&pl->over, 0.99),
+           (long long)pl->misses, (long long)(pl->lost + pl->refused));
     play_report_dropped(pl);
     fflush(stdout);
 }
@@ -130,8 +130,9 @@ static int run_bench(play *pl, const options *o)
             if (run_setting(pl, o, o->robots[k], pass) < 0)
                 return -1;
     printf("rtt = request published -> reply received by this DMM; dec = the server's decision "
-           "time (reply.compute_us); p99gap = rtt_p99 - dec_p99; misses = round trips over "
-           "%.0f ms or DEADLINE/LATE replies\n", o->play.deadline_ms);
+           "time (reply.compute_us); p99gap = rtt_p99 - dec_p99; over_p99 = the p99 of rtt - dec, "
+           "request by request (against sslrl-echo: LCM's own round trip); misses = round trips "
+           "over %.0f ms or DEADLINE/LATE replies\n", o->play.deadline_ms);
     return 0;
 }
 
