@@ -1108,7 +1108,8 @@ static int run_latency(const fixture *f, const char *args, char *text, size_t n)
 /* LCM alone: sslrl-echo answers each request at once, OK with action 0
  * and the request's own robot, seq and clock; sslrl-latency against it
  * counts one robot's replies at 60 Hz, and its per-request overhead
- * (rtt - dec) is then the round trip itself. Bad options are refused. */
+ * (rtt - dec) is then the round trip itself. With --hold-us the reply
+ * comes after that long and says so. Bad options are refused. */
 static void test_echo_and_latency_bench(void **state)
 {
     fixture *f = *state;
@@ -1159,6 +1160,22 @@ static void test_echo_and_latency_bench(void **state)
     assert_true(dec[0] == 0 && dec[1] == 0 && dec[2] == 0);
     assert_true(rtt[0] > 0 && rtt[0] <= rtt[1] && rtt[1] <= rtt[2] && rtt[2] <= rtt[3]);
     assert_true(over == rtt[1] && gap == rtt[1]);
+
+    /* --hold-us: the reply waits for a busy core and says how long (the
+     * bench's replies, which this client saw too, set aside first) */
+    fx_stop_server(f, SIGTERM);
+    fx_pump(f, 50);
+    f->n_replies = 0;
+    const char *hold[] = {"--seconds", "30", "--hold-us", "3000", NULL};
+    f->pid = fx_spawn(f, "sslrl-echo", hold, NULL);
+    answered = 0;
+    for (double end = fx_now_s() + 10; !answered && fx_now_s() < end;)
+        answered = fx_wait_reply(f, fx_send_request(f, &rq), 100, &rp);
+    if (!answered)
+        fail_msg("sslrl-echo --hold-us did not answer; log:\n%s", fx_server_log(f));
+    assert_int_equal(rp.status, ST_OK);
+    if (rp.compute_us < 3000 || rp.compute_us >= 1000000)
+        fail_msg("--hold-us 3000: compute_us %d", (int)rp.compute_us);
 }
 
 /* Runs examples/dmm_example.py with the bindings in DIR/py and ARGS against

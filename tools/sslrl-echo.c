@@ -3,8 +3,10 @@
  * decode, encode and publish as sslrl-server, without a decision. Run
  * sslrl-latency against it to see what LCM alone costs
  * (docs/BENCHMARKS.md); --rt-priority as the server's, so that LCM alone
- * is measured under the scheduling the server is. Stops on SIGINT /
- * SIGTERM, or after --seconds.
+ * is measured under the scheduling the server is. --hold-us N keeps the
+ * core busy N microseconds before each reply, as a decision does, and
+ * says so in the reply's compute_us: LCM's round trip beside a busy core.
+ * Stops on SIGINT / SIGTERM, or after --seconds.
  */
 #include <getopt.h>
 #include <lcm/lcm.h>
@@ -22,6 +24,7 @@ typedef struct echo {
     const char *request_url, *reply_url, *request_channel, *reply_channel;
     double seconds;        /* 0: until a signal */
     int rt_priority;       /* 0: normal scheduling */
+    double hold_us;        /* busy before each reply */
     lcm_t *rx, *tx;
     long answered;
 } echo;
@@ -49,6 +52,12 @@ static void on_request(const lcm_recv_buf_t *rb, const char *channel, void *user
     rp.status = SSLRL_SKILL_REPLY_T_STATUS_OK;
     rp.expected_cost = rp.goal_chance = rp.time_to_end = -1; /* no calibration here */
     sslrl_skill_request_t_decode_cleanup(&rq);
+    if (ec->hold_us > 0) {
+        double t0 = tool_now(), t = t0;
+        while ((t - t0) * 1e6 < ec->hold_us)
+            t = tool_now();
+        rp.compute_us = (int32_t)((t - t0) * 1e6);
+    }
     uint8_t buf[256];
     int n = sslrl_skill_reply_t_encode(buf, 0, (int)sizeof buf, &rp);
     if (n > 0 && lcm_publish(ec->tx, ec->reply_channel, buf, (unsigned)n) == 0)
@@ -57,13 +66,13 @@ static void on_request(const lcm_recv_buf_t *rb, const char *channel, void *user
 
 static int parse_args(int argc, char **argv, echo *ec)
 {
-    enum { O_RQ_URL = 256, O_RP_URL, O_URL, O_RQ_CH, O_RP_CH, O_SECONDS, O_RT, O_HELP };
+    enum { O_RQ_URL = 256, O_RP_URL, O_URL, O_RQ_CH, O_RP_CH, O_SECONDS, O_RT, O_HOLD, O_HELP };
     static const struct option longopts[] = {
         {"request-url", required_argument, 0, O_RQ_URL}, {"reply-url", required_argument, 0, O_RP_URL},
         {"url", required_argument, 0, O_URL},            {"request-channel", required_argument, 0, O_RQ_CH},
         {"reply-channel", required_argument, 0, O_RP_CH}, {"seconds", required_argument, 0, O_SECONDS},
-        {"rt-priority", required_argument, 0, O_RT},     {"help", no_argument, 0, O_HELP},
-        {0, 0, 0, 0}};
+        {"rt-priority", required_argument, 0, O_RT},     {"hold-us", required_argument, 0, O_HOLD},
+        {"help", no_argument, 0, O_HELP},                {0, 0, 0, 0}};
     ec->request_url = SSLRL_DMM_REQUEST_URL;
     ec->reply_url = SSLRL_DMM_REPLY_URL;
     ec->request_channel = SSLRL_DMM_REQUEST_CHANNEL;
@@ -82,14 +91,17 @@ static int parse_args(int argc, char **argv, echo *ec)
             bad = tool_int("--rt-priority", optarg, 1, 99, &n);
             ec->rt_priority = (int)n;
             break;
+        case O_HOLD: bad = tool_double("--hold-us", optarg, 0, 1e6, &ec->hold_us); break;
         case 'h':
         case O_HELP:
             printf("usage: sslrl-echo [--request-url URL] [--reply-url URL] [--url URL]\n"
                    "                  [--request-channel CH] [--reply-channel CH] [--seconds S]\n"
-                   "                  [--rt-priority P]\n"
+                   "                  [--rt-priority P] [--hold-us N]\n"
                    "Answers every skill request at once with an OK reply of action 0.\n"
                    "--rt-priority P: SCHED_FIFO at priority P (1..99; root), LCM's own\n"
-                   "threads too.\n");
+                   "threads too.\n"
+                   "--hold-us N: keep the core busy N us before each reply, as a decision\n"
+                   "does (the reply's compute_us says how long it was).\n");
             return 1;
         default: bad = 1;
         }
