@@ -216,7 +216,8 @@ TSAN_TESTS := test_server test_play
 test-tsan:
 	@$(MAKE) --no-print-directory lcmgen
 	@$(MAKE) --no-print-directory B=build/tsan EXTRA="$(TSAN)" OPT=-O1 \
-	  build/tsan/bin/sslrl-server $(TSAN_TESTS:%=build/tsan/tests/%)
+	  build/tsan/bin/sslrl-server build/tsan/bin/sslrl-echo build/tsan/bin/sslrl-latency \
+	  $(TSAN_TESTS:%=build/tsan/tests/%)
 	@rm -rf build/tsan/reports && mkdir -p build/tsan/reports
 	@TSAN_OPTIONS="log_path=$(CURDIR)/build/tsan/reports/tsan second_deadlock_stack=1 suppressions=$(CURDIR)/tests/tsan.supp" \
 	  SSLRL_SANITIZED=1 SSLRL_TSAN=1 SSLRL_BUILD=build/tsan sh -c 'ok=0; for t in $(TSAN_TESTS); do \

@@ -1,6 +1,7 @@
 /* sslrl-bench: decision latency of the lookahead per experiment and per
  * regime (ball out of reach, near, touching), on one thread or split over
  * several (--parts). */
+#include <errno.h>
 #include <getopt.h>
 #include <math.h>
 #include <pthread.h>
@@ -174,13 +175,16 @@ int main(int argc, char **argv)
                                              {"regime", required_argument, 0, 'g'},
                                              {"repeat", required_argument, 0, 'R'},
                                              {"parts", required_argument, 0, 'P'},
+                                             {"csv", required_argument, 0, 'C'},
                                              {"help", no_argument, 0, 'h'},
                                              {0, 0, 0, 0}};
     int c;
     long only = 0, repeat = 1, parts = 1;
-    const char *only_regime = NULL;
-    while ((c = getopt_long(argc, argv, "n:w:f:r:e:g:R:P:h", longopts, NULL)) != -1) {
-        if (c == 'P') {
+    const char *only_regime = NULL, *csv_path = NULL;
+    while ((c = getopt_long(argc, argv, "n:w:f:r:e:g:R:P:C:h", longopts, NULL)) != -1) {
+        if (c == 'C') {
+            csv_path = optarg;
+        } else if (c == 'P') {
             if (tool_int("--parts", optarg, 1, SSLRL_SKILL_MAX_PARTS, &parts))
                 return 2;
         } else if (c == 'R') {
@@ -207,7 +211,7 @@ int main(int argc, char **argv)
         } else {
             fprintf(c == 'h' ? stdout : stderr,
                     "usage: sslrl-bench [-n DECISIONS] [-w WEIGHTS_DIR] [--field F] [--robot paper|ssl] [-e EXP]\n"
-                    "                   [--regime far|near|touch] [--repeat R] [--parts N]\n"
+                    "                   [--regime far|near|touch] [--repeat R] [--parts N] [--csv FILE]\n"
                     "Times sslrl_skill_decide on one thread, per experiment and per regime:\n"
                     "  far:   robot 0.3-2.0 m from the ball (no action can reach it)\n"
                     "  near:  robot 0.12-0.25 m from the ball (some actions reach it)\n"
@@ -217,7 +221,9 @@ int main(int argc, char **argv)
                     "--repeat R decides each state R times and keeps its fastest time: the\n"
                     "decision's own cost, without the stalls a shared machine adds.\n"
                     "--parts N splits each decision over N threads, one handle each\n"
-                    "(sslrl_skill_decide_part / _join: the same decisions).\n");
+                    "(sslrl_skill_decide_part / _join: the same decisions).\n"
+                    "--csv FILE writes every decision: exp,regime,ms,rollouts (tools/plot_bench.py\n"
+                    "draws them).\n");
             return c == 'h' ? 0 : 2;
         }
     }
@@ -233,6 +239,14 @@ int main(int argc, char **argv)
     double contact = p.robot_radius + p.ball_radius;
     const struct { const char *name; double lo, hi; } regimes[3] = {
         {"far", 0.3, 2.0}, {"near", 0.12, 0.25}, {"touch", contact, contact + 0.004}};
+    FILE *csv = NULL;
+    if (csv_path) {
+        if (!(csv = fopen(csv_path, "w"))) {
+            fprintf(stderr, "sslrl-bench: %s: %s\n", csv_path, strerror(errno));
+            return 1;
+        }
+        fprintf(csv, "exp,regime,ms,rollouts\n");
+    }
     double *t = malloc(sizeof(double) * (size_t)n);
     printf("exp regime  decisions  p50_ms  p99_ms  max_ms  mean_rollouts\n");
     for (int id = 1; id <= 6; id++) {
@@ -263,6 +277,8 @@ int main(int argc, char **argv)
                     t[i] = fmin(t[i], (tool_now() - t0) * 1e3);
                 }
                 rollouts += d.n_rollouts;
+                if (csv)
+                    fprintf(csv, "%d,%s,%.4f,%d\n", id, regimes[g].name, t[i], d.n_rollouts);
             }
             qsort(t, (size_t)n, sizeof(double), cmp_double);
             printf("%3d %-6s %10ld %7.3f %7.3f %7.3f %14.1f\n", id, regimes[g].name, n, t[n / 2],
@@ -272,5 +288,9 @@ int main(int argc, char **argv)
         crew_stop(&cw);
     }
     free(t);
+    if (csv && fclose(csv) != 0) {
+        fprintf(stderr, "sslrl-bench: %s: %s\n", csv_path, strerror(errno));
+        return 1;
+    }
     return 0;
 }

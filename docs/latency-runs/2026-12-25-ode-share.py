@@ -9,7 +9,7 @@ import csv
 import sys
 
 rows = collections.defaultdict(list)
-for e, g, t, o, n, r in csv.reader(open(sys.argv[1])):
+for e, g, t, o, n, r in list(csv.reader(open(sys.argv[1])))[1:]:
     rows[(int(e), g)].append((float(t), float(o), int(n), int(r)))
 
 
