@@ -290,6 +290,16 @@ int fx_wait_reply(fixture *f, int64_t seq, double timeout_ms, sslrl_skill_reply_
     }
 }
 
+int fx_ask_until(fixture *f, sslrl_skill_request_t *rq, double every_ms, double give_up_s,
+                 sslrl_skill_reply_t *out)
+{
+    double end = fx_now_s() + give_up_s;
+    int got = 0;
+    while (!got && fx_now_s() < end)
+        got = fx_wait_reply(f, fx_send_request(f, rq), every_ms, out);
+    return got;
+}
+
 sslrl_skill_reply_t fx_rpc(fixture *f, sslrl_skill_request_t *rq)
 {
     sslrl_skill_reply_t rp;

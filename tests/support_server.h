@@ -101,6 +101,11 @@ void fx_pump(fixture *f, double ms);
 int fx_wait_reply(fixture *f, int64_t seq, double timeout_ms, sslrl_skill_reply_t *out);
 
 sslrl_skill_reply_t fx_rpc(fixture *f, sslrl_skill_request_t *rq);
+/* Sends rq (numbered anew each time) every every_ms until a reply to it
+ * comes, for up to give_up_s seconds: 1 and the reply, or 0. For a
+ * receiver that may drop a message or is still starting. */
+int fx_ask_until(fixture *f, sslrl_skill_request_t *rq, double every_ms, double give_up_s,
+                 sslrl_skill_reply_t *out);
 
 /* Starts the server and waits until it answers (a probe for robot -1).
  * Unless a test sets its own, the server gets a generous deadline (1 s):

@@ -956,10 +956,7 @@ static void test_signal_storm_under_flood(void **state)
     /* sent again every 0.5 s, as a DMM would: under the sanitizers the LCM
      * queue the flood filled may still be full and drop it */
     sslrl_skill_reply_t rp;
-    int got = 0;
-    double give_up = fx_now_s() + (fx_sanitized() ? 60 : 5);
-    while (!got && fx_now_s() < give_up)
-        got = fx_wait_reply(f, fx_send_request(f, &frq), 500, &rp);
+    int got = fx_ask_until(f, &frq, 500, fx_sanitized() ? 60 : 5, &rp);
     if (!got) {
         fprintf(stderr, "%s", fx_server_log(f));
         fail_msg("no reply to a fresh request after the storm (log above)");
@@ -1085,16 +1082,13 @@ static void test_rt_priority(void **state)
     fx_expect_same_decision(f, 3, &s, &rp);
 }
 
-/* Runs build/bin/sslrl-latency ARGS on the fixture's URLs, its output into
- * text; returns its exit status (-1 if it did not exit). */
-static int run_latency(const fixture *f, const char *args, char *text, size_t n)
+/* Runs the shell command cmd with its output into the file out, and
+ * that output into text; returns system()'s status. */
+static int run_into(const char *cmd, const char *out, char *text, size_t n)
 {
-    const char *build = getenv("SSLRL_BUILD") ? getenv("SSLRL_BUILD") : "build";
-    char cmd[1024], out[256];
-    snprintf(out, sizeof out, "%s/latency.out", f->dir);
-    snprintf(cmd, sizeof cmd, "%s/bin/sslrl-latency --request-url '%s' --reply-url '%s' %s >%s 2>&1",
-             build, f->rq_url, f->rp_url, args, out);
-    int rc = system(cmd);
+    char full[1400];
+    snprintf(full, sizeof full, "%s >%s 2>&1", cmd, out);
+    int rc = system(full);
     text[0] = 0;
     FILE *fp = fopen(out, "r");
     if (fp) {
@@ -1102,6 +1096,19 @@ static int run_latency(const fixture *f, const char *args, char *text, size_t n)
         text[got] = 0;
         fclose(fp);
     }
+    return rc;
+}
+
+/* Runs build/bin/sslrl-latency ARGS on the fixture's URLs, its output into
+ * text; returns its exit status (-1 if it did not exit). */
+static int run_latency(const fixture *f, const char *args, char *text, size_t n)
+{
+    const char *build = getenv("SSLRL_BUILD") ? getenv("SSLRL_BUILD") : "build";
+    char cmd[1024], out[256];
+    snprintf(out, sizeof out, "%s/latency.out", f->dir);
+    snprintf(cmd, sizeof cmd, "%s/bin/sslrl-latency --request-url '%s' --reply-url '%s' %s", build,
+             f->rq_url, f->rp_url, args);
+    int rc = run_into(cmd, out, text, n);
     return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
 }
 
@@ -1127,10 +1134,7 @@ static void test_echo_and_latency_bench(void **state)
     sslrl_skill_request_t rq;
     fx_request_from_state(&s, 2, 4, 1, &rq);
     sslrl_skill_reply_t rp;
-    int answered = 0;
-    for (double end = fx_now_s() + 10; !answered && fx_now_s() < end;)
-        answered = fx_wait_reply(f, fx_send_request(f, &rq), 100, &rp);
-    if (!answered)
+    if (!fx_ask_until(f, &rq, 100, 10, &rp))
         fail_msg("sslrl-echo did not answer; log:\n%s", fx_server_log(f));
     assert_int_equal(rp.status, ST_OK);
     assert_int_equal(rp.action, 0);
@@ -1168,10 +1172,7 @@ static void test_echo_and_latency_bench(void **state)
     f->n_replies = 0;
     const char *hold[] = {"--seconds", "30", "--hold-us", "3000", NULL};
     f->pid = fx_spawn(f, "sslrl-echo", hold, NULL);
-    answered = 0;
-    for (double end = fx_now_s() + 10; !answered && fx_now_s() < end;)
-        answered = fx_wait_reply(f, fx_send_request(f, &rq), 100, &rp);
-    if (!answered)
+    if (!fx_ask_until(f, &rq, 100, 10, &rp))
         fail_msg("sslrl-echo --hold-us did not answer; log:\n%s", fx_server_log(f));
     assert_int_equal(rp.status, ST_OK);
     if (rp.compute_us < 3000 || rp.compute_us >= 1000000)
@@ -1185,18 +1186,9 @@ static int run_example(const fixture *f, const char *py, const char *args, char 
     char cmd[1024], out[256];
     snprintf(out, sizeof out, "%s/python.out", f->dir);
     snprintf(cmd, sizeof cmd,
-             "PYTHONPATH=%s/py %s examples/dmm_example.py --request-url '%s' --reply-url '%s' "
-             "%s >%s 2>&1",
-             f->dir, py, f->rq_url, f->rp_url, args, out);
-    int rc = system(cmd);
-    text[0] = 0;
-    FILE *fp = fopen(out, "r");
-    if (fp) {
-        size_t got = fread(text, 1, n - 1, fp);
-        text[got] = 0;
-        fclose(fp);
-    }
-    return rc;
+             "PYTHONPATH=%s/py %s examples/dmm_example.py --request-url '%s' --reply-url '%s' %s",
+             f->dir, py, f->rq_url, f->rp_url, args);
+    return run_into(cmd, out, text, n);
 }
 
 /* run_example(), failing the test with the example's output unless it exits 0. */
