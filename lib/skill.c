@@ -624,20 +624,18 @@ int sslrl_skill_decide_part(sslrl_skill *k, const sslrl_state *s, int part, int 
     }
 
     /* 3. Every translation: shares the ghost unless it may touch the ball;
-     * their paths computed SSLRL__MAX_PATHS at a time. */
+     * their paths computed SSLRL__MAX_PATHS at a time. With each batch its
+     * shield levels, and the live next states that need the net's values
+     * whatever the other actions' levels (the kick actions' last). */
     const int nb = n_batches(k);
+    int n_net = 0;
     for (int b = part; b < nb; b += n) {
-        const int first = b * BATCH, count = (batch_end(k, b) - first) / SSLRL_N_OMEGAS;
+        const int first = b * BATCH, end = batch_end(k, b), count = (end - first) / SSLRL_N_OMEGAS;
         paths(k, s, first, count);
         for (int t = 0; t < count; t++)
             rollouts += translation(k, s, first + t * SSLRL_N_OMEGAS, t, &ghost, n_run);
+        n_net = level_zero(k, s, first, end, n_net);
     }
-
-    /* The shield's levels, and the net's values where they are needed
-     * whatever the other actions' levels. */
-    int n_net = 0;
-    for (int b = part; b < nb; b += n)
-        n_net = level_zero(k, s, b * BATCH, batch_end(k, b), n_net);
     if (part == n - 1)
         n_net = level_zero(k, s, n_moving, n_act, n_net);
     int rc = net_values(k, k->net_of, n_net);

@@ -332,15 +332,19 @@ static void help_with(server *srv, worker *w, split *sp, int part)
     pthread_mutex_unlock(&sp->mu); /* sp may be gone from here on */
 }
 
-/* The part w was given, if any (w is not idle: no further one comes). */
-static void help_if_asked(server *srv, worker *w)
+/* Prepares the part w was given, if any, and returns 1; else, returns 0
+ * and w is recruitable from now on if `then_poll` (it is about to sleep
+ * in poll(), where a part given wakes it). */
+static int help_if_asked(server *srv, worker *w, int then_poll)
 {
     pthread_mutex_lock(&srv->lead_mu);
     split *help = w->help;
     int part = w->help_part;
+    w->polling = then_poll && !help;
     pthread_mutex_unlock(&srv->lead_mu);
     if (help)
         help_with(srv, w, help, part);
+    return help != NULL;
 }
 
 /* The decision of job j on handle k (worker `self`'s), split over idle
@@ -595,15 +599,8 @@ static void turn(server *srv, worker *w, int timeout_ms)
     if (lead)
         fds[n++] = (struct pollfd){lcm_get_fileno(srv->rx), POLLIN, 0};
     /* recruitable while it sleeps (a part given since try_lead: at once) */
-    pthread_mutex_lock(&srv->lead_mu);
-    help = w->help;
-    part = w->help_part;
-    w->polling = !help;
-    pthread_mutex_unlock(&srv->lead_mu);
-    if (help) {
-        help_with(srv, w, help, part);
+    if (help_if_asked(srv, w, 1))
         return;
-    }
     int ready = poll(fds, (nfds_t)n, timeout_ms);
     pthread_mutex_lock(&srv->lead_mu);
     w->polling = 0;
@@ -639,7 +636,7 @@ static void *helper_main(void *arg)
     /* Leave the leadership to someone who is still there; no one recruits
      * w from here on (it is not idle), but a part given before is done. */
     hand_over(srv, w);
-    help_if_asked(srv, w);
+    help_if_asked(srv, w, 0);
     sslrl_world_thread_cleanup();
     return NULL;
 }

@@ -63,18 +63,17 @@ typedef struct crew {
     int n;
     sslrl_skill *h[SSLRL_SKILL_MAX_PARTS];
     pthread_t th[SSLRL_SKILL_MAX_PARTS];
+    struct crew_seat {
+        struct crew *c;
+        int part;
+    } seat[SSLRL_SKILL_MAX_PARTS]; /* what thread i is told */
     pthread_barrier_t go, done;
     const sslrl_state *s; /* NULL: stop */
 } crew;
 
-typedef struct {
-    crew *c;
-    int part;
-} crew_seat;
-
 static void *crew_main(void *arg)
 {
-    crew_seat *seat = arg;
+    struct crew_seat *seat = arg;
     crew *c = seat->c;
     for (;;) {
         pthread_barrier_wait(&c->go);
@@ -124,7 +123,7 @@ static int make_skill(const char *wdir, int id, const sslrl_world_params *p, ssl
     return rc;
 }
 
-static int crew_start(crew *c, crew_seat *seats, const char *wdir, int id, const sslrl_world_params *p, int n)
+static int crew_start(crew *c, const char *wdir, int id, const sslrl_world_params *p, int n)
 {
     c->n = n;
     for (int i = 0; i < n; i++)
@@ -140,8 +139,8 @@ static int crew_start(crew *c, crew_seat *seats, const char *wdir, int id, const
     pthread_barrier_init(&c->go, NULL, (unsigned)n);
     pthread_barrier_init(&c->done, NULL, (unsigned)n);
     for (int i = 1; i < n; i++) {
-        seats[i] = (crew_seat){c, i};
-        if (pthread_create(&c->th[i], NULL, crew_main, &seats[i]) != 0) {
+        c->seat[i] = (struct crew_seat){c, i};
+        if (pthread_create(&c->th[i], NULL, crew_main, &c->seat[i]) != 0) {
             fprintf(stderr, "sslrl-bench: cannot start a thread\n");
             return -1;
         }
@@ -161,6 +160,45 @@ static void crew_stop(crew *c)
     }
     for (int i = 0; i < c->n; i++)
         sslrl_skill_destroy(c->h[i]);
+}
+
+/* A regime: the robot lo..hi m from the ball (touch: half facing it). */
+typedef struct regime {
+    const char *name;
+    double lo, hi;
+    int touch;
+} regime;
+
+/* Times n decisions of the crew's skill (experiment id) from states of
+ * regime rg, the fastest of `repeat` each, into t[0..n) (sorted after),
+ * and writes each to csv if given. Returns the mean rollouts, or -1 if
+ * the lookahead refused a state. */
+static double time_regime(crew *cw, int id, const regime *rg, uint64_t seed, long n, long repeat,
+                          double *t, FILE *csv)
+{
+    sslrl_skill *k = cw->h[0];
+    const sslrl_world_params *kp = sslrl_world_params_of(sslrl_skill_world(k));
+    sslrl_rng r;
+    sslrl_rng_seed(&r, seed);
+    long rollouts = 0;
+    for (long i = 0; i < n; i++) {
+        sslrl_state s = place(sslrl_skill_experiment(k), kp, &r, rg->lo, rg->hi, rg->touch);
+        sslrl_decision d;
+        t[i] = INFINITY;
+        for (long j = 0; j < repeat; j++) {
+            double t0 = tool_now();
+            if (crew_decide(cw, &s, &d) != SSLRL_OK) {
+                fprintf(stderr, "sslrl-bench: experiment %d: the lookahead refused a state\n", id);
+                return -1;
+            }
+            t[i] = fmin(t[i], (tool_now() - t0) * 1e3);
+        }
+        rollouts += d.n_rollouts;
+        if (csv)
+            fprintf(csv, "%d,%s,%.4f,%d\n", id, rg->name, t[i], d.n_rollouts);
+    }
+    qsort(t, (size_t)n, sizeof(double), cmp_double);
+    return (double)rollouts / (double)n;
 }
 
 int main(int argc, char **argv)
@@ -237,8 +275,8 @@ int main(int argc, char **argv)
     sslrl_world_params p;
     sslrl_world_params_init(&p, preset, model);
     double contact = p.robot_radius + p.ball_radius;
-    const struct { const char *name; double lo, hi; } regimes[3] = {
-        {"far", 0.3, 2.0}, {"near", 0.12, 0.25}, {"touch", contact, contact + 0.004}};
+    const regime regimes[3] = {
+        {"far", 0.3, 2.0, 0}, {"near", 0.12, 0.25, 0}, {"touch", contact, contact + 0.004, 1}};
     FILE *csv = NULL;
     if (csv_path) {
         if (!(csv = fopen(csv_path, "w"))) {
@@ -253,36 +291,16 @@ int main(int argc, char **argv)
         if (only && id != only)
             continue;
         crew cw;
-        crew_seat seats[SSLRL_SKILL_MAX_PARTS];
-        if (crew_start(&cw, seats, wdir, id, &p, (int)parts) != 0)
+        if (crew_start(&cw, wdir, id, &p, (int)parts) != 0)
             return 1;
-        sslrl_skill *k = cw.h[0];
-        const sslrl_world_params *kp = sslrl_world_params_of(sslrl_skill_world(k));
         for (int g = 0; g < 3; g++) {
             if (only_regime && strcmp(only_regime, regimes[g].name) != 0)
                 continue;
-            sslrl_rng r;
-            sslrl_rng_seed(&r, (uint64_t)(id * 10 + g));
-            long rollouts = 0;
-            for (long i = 0; i < n; i++) {
-                sslrl_state s = place(sslrl_skill_experiment(k), kp, &r, regimes[g].lo, regimes[g].hi, g == 2);
-                sslrl_decision d;
-                t[i] = INFINITY;
-                for (long j = 0; j < repeat; j++) {
-                    double t0 = tool_now();
-                    if (crew_decide(&cw, &s, &d) != SSLRL_OK) {
-                        fprintf(stderr, "sslrl-bench: experiment %d: the lookahead refused a state\n", id);
-                        return 1;
-                    }
-                    t[i] = fmin(t[i], (tool_now() - t0) * 1e3);
-                }
-                rollouts += d.n_rollouts;
-                if (csv)
-                    fprintf(csv, "%d,%s,%.4f,%d\n", id, regimes[g].name, t[i], d.n_rollouts);
-            }
-            qsort(t, (size_t)n, sizeof(double), cmp_double);
+            double mean_rollouts = time_regime(&cw, id, &regimes[g], (uint64_t)(id * 10 + g), n, repeat, t, csv);
+            if (mean_rollouts < 0)
+                return 1;
             printf("%3d %-6s %10ld %7.3f %7.3f %7.3f %14.1f\n", id, regimes[g].name, n, t[n / 2],
-                   t[(long)(0.99 * (double)(n - 1))], t[n - 1], (double)rollouts / (double)n);
+                   t[(long)(0.99 * (double)(n - 1))], t[n - 1], mean_rollouts);
             fflush(stdout);
         }
         crew_stop(&cw);
